@@ -6,7 +6,7 @@ PIP := $(PY) -m pip
 TORCH := torch==2.13.0
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint format type bench courses clean
+.PHONY: demo test lint format type bench courses experiments clean
 
 # torch first, pinned: a bare `torch` requirement with nothing installed pulls a multi-GB CUDA build.
 $(VENV)/.base: pyproject.toml
@@ -28,6 +28,10 @@ demo: $(VENV)/.demo
 
 courses: $(VENV)/.demo
 	$(PY) -m sb3_skilltree courses --out docs/img
+
+# The paper's four experiments at their default budgets (about an hour on 2 cores; docs/results.md).
+experiments: $(VENV)/.demo
+	for name in walk slope jump steps; do $(PY) -m sb3_skilltree.experiments $$name || exit 1; done
 
 test: $(VENV)/.dev
 	$(PY) -m pytest -q

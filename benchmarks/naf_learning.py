@@ -239,7 +239,7 @@ def main() -> None:
     parser.add_argument("--eval-interval", type=int, default=1_000, help="Environment steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=5, help="Episodes per evaluation (deterministic policy)")
     parser.add_argument("--out", default="naf_results", help="Output folder for CSVs and the PNG")
-    parser.add_argument("--override", nargs="*", default=[], help="Hyperparameter overrides, 'algo:key=value'")
+    parser.add_argument("--override", nargs="+", action="extend", default=[], help="Overrides: algo:key=value (repeatable)")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     parser.add_argument("--plot-only", action="store_true", help="Only rebuild the combined CSV and the plot")
     args = parser.parse_args()

@@ -46,6 +46,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     tree.add_argument("spec", type=Path, help="tree spec, e.g. trees/steps.yml")
     tree.add_argument("--out", type=Path, default=None, help="output folder (default: runs/trees/<spec name>)")
     tree.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    tree.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=10_000,
+        help="checkpoint the node in training every N steps (meta-steps for a meta-controller); Ctrl-C or SIGTERM "
+        "also checkpoints it, and rerunning the same command resumes",
+    )
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
@@ -56,16 +63,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_demo(args.out, args.meta_steps, args.option_steps, args.episodes, args.seed, figure=not args.no_figure)
         return 0
     if args.command == "train-tree":
-        from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
-        from sb3_skilltree.tree.train import train_tree
+        import shlex
 
+        from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
+        from sb3_skilltree.tree.train import NodeInterrupted, train_tree
+
+        if args.checkpoint_freq < 1:
+            parser.error(f"--checkpoint-freq must be a positive integer, got {args.checkpoint_freq}")
         try:
             spec = load_tree_spec(args.spec)
         except TreeSpecError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
-        manifest = train_tree(spec, args.out or Path("runs") / "trees" / spec.name, progress_bar=not args.no_progress)
-        print(f"trained {len(manifest['nodes'])} nodes; manifest in {args.out or Path('runs') / 'trees' / spec.name}")
+        out = args.out or Path("runs") / "trees" / spec.name
+        try:
+            manifest = train_tree(spec, out, progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq)
+        except NodeInterrupted as error:
+            command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *(sys.argv[1:] if argv is None else argv)])
+            print(
+                f"interrupted at step {error.num_timesteps} of {error.total_timesteps} of node {error.node!r} (checkpoint "
+                f"in {error.checkpoint_dir}); rerun the same command to resume:\n  {command}",
+                file=sys.stderr,
+            )
+            return 130
+        print(f"trained {len(manifest['nodes'])} nodes; manifest in {out}")
         return 0
     return _courses(args.out, args.seed)
 

@@ -25,6 +25,9 @@ class EpisodeStats:
     :param success: ``info["is_success"]`` at the last step
     :param flipped: whether the cheetah was flipped at any step
     :param length: number of steps
+    :param section_return: return earned on the steps that ended with the torso past ``section_start``
+        (0 when no section was given)
+    :param section_steps: number of those steps
     :param x_positions: torso x at every step (when recorded)
     :param frames: rendered frames (when recorded)
     """
@@ -34,6 +37,8 @@ class EpisodeStats:
     success: bool
     flipped: bool
     length: int
+    section_return: float = 0.0
+    section_steps: int = 0
     x_positions: list[float] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
 
@@ -45,6 +50,7 @@ def rollout(
     record_x: bool = False,
     frame_every: int = 0,
     on_step: Callable[[dict[str, Any]], None] | None = None,
+    section_start: float | None = None,
 ) -> EpisodeStats:
     """Run one episode with ``predict`` choosing every low-level action.
 
@@ -54,9 +60,11 @@ def rollout(
     :param record_x: keep the torso x of every step
     :param frame_every: keep ``env.render()`` every this many steps (0: no frames; needs ``render_mode="rgb_array"``)
     :param on_step: called with each step's info (e.g. to record which skill acted)
+    :param section_start: torso x (m) from which rewards also count towards ``section_return`` (e.g. a ramp's foot)
     """
     obs, info = env.reset(seed=seed)
     total, length, flipped = 0.0, 0, False
+    section_total, section_steps = 0.0, 0
     xs: list[float] = []
     frames: list[np.ndarray] = []
     done = False
@@ -64,6 +72,9 @@ def rollout(
         obs, reward, terminated, truncated, info = env.step(predict(obs))
         total += float(reward)
         flipped |= bool(info.get("flipped", False))
+        if section_start is not None and float(info["x_position"]) >= section_start:
+            section_total += float(reward)
+            section_steps += 1
         if record_x:
             xs.append(float(info["x_position"]))
         if frame_every and length % frame_every == 0:
@@ -78,6 +89,8 @@ def rollout(
         success=bool(info.get("is_success", False)),
         flipped=flipped,
         length=length,
+        section_return=section_total,
+        section_steps=section_steps,
         x_positions=xs,
         frames=frames,
     )

@@ -1,12 +1,21 @@
 import json
+import os
+import signal
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.save_util import load_from_pkl
 
+from sb3_skilltree.__main__ import main
+from sb3_skilltree.checkpoint import read_checkpoint
 from sb3_skilltree.options import load_skill, read_skill_metadata
+from sb3_skilltree.tree import train as train_module
 from sb3_skilltree.tree.spec import load_tree_spec
-from sb3_skilltree.tree.train import train_tree
+from sb3_skilltree.tree.train import NodeInterrupted, train_tree
 
 HYPERPARAMS = """
 default:
@@ -78,3 +87,79 @@ def test_two_level_tree_trains_bottom_up_and_reuses(spec_path, tmp_path):
     train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=logs.append)
     trained = [line.split("]")[0][1:] for line in logs if "training" in line]
     assert trained == ["jump", "mid", "top"]
+
+
+class SignalAt(BaseCallback):
+    """Sends SIGTERM to this process at step ``at``, as ``kill`` or Ctrl-C would."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps == self.at:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return True
+
+
+def option_lengths(buffer, gamma=0.99):
+    """The low-level steps of each stored meta-transition, from its discount gamma^N."""
+    discounts = buffer.discounts[: buffer.pos, 0].astype(np.float64)
+    return np.rint(np.log(discounts) / np.log(gamma)).astype(int)
+
+
+def test_interrupted_node_resumes_with_its_low_level_steps(spec_path, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    interrupt: dict[str, int] = {}
+    finished: dict[str, Any] = {}
+    real = train_module.learn_resumable
+
+    def learn_resumable(make_model, total, checkpoint_dir, **kwargs):
+        node = Path(checkpoint_dir).name.rsplit("-", 1)[0]
+        callback = SignalAt(interrupt[node]) if node in interrupt else None
+        model = real(make_model, total, checkpoint_dir, callback=callback, **kwargs)
+        finished[node] = model.replay_buffer
+        return model
+
+    monkeypatch.setattr(train_module, "learn_resumable", learn_resumable)
+    argv = ["train-tree", str(spec_path), "--out", str(out), "--no-progress", "--checkpoint-freq", "20"]
+
+    # The leaf "walk" (80 steps, one low-level step each) stops at step 40: the CLI says how to resume.
+    interrupt["walk"] = 40
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "interrupted at step 40 of 80 of node 'walk'" in err and "rerun the same command to resume" in err
+    assert "train-tree" in err.splitlines()[-1] and "--checkpoint-freq 20" in err.splitlines()[-1]
+    walk_dir = next((out / "checkpoints").glob("walk-*"))
+    state = read_checkpoint(walk_dir)
+    assert state is not None and state["num_timesteps"] == 40 and state["extra"]["low_level_steps"] == 40
+    assert not (out / "manifest.json").exists() or "walk" not in json.loads((out / "manifest.json").read_text())["nodes"]
+
+    # Rerun: walk resumes at 40 (its low-level steps too), jump trains, the meta-controller "mid" stops at meta-step 6
+    # (DQN collects 4 steps per rollout: its checkpoint is at 8).
+    interrupt.clear()
+    interrupt["mid"] = 6
+    logs: list[str] = []
+    with pytest.raises(NodeInterrupted) as info:
+        train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=logs.append, checkpoint_freq=20)
+    assert info.value.node == "mid" and info.value.num_timesteps == 8 and info.value.total_timesteps == 12
+    assert "resuming from step 40" in logs[0] and "interrupted at step 8 of 12" in logs[-1]
+    nodes = json.loads((out / "manifest.json").read_text())["nodes"]
+    assert sorted(nodes) == ["jump", "walk"] and nodes["walk"]["low_level_steps"] == 80
+    assert not walk_dir.exists()  # the skill file supersedes the checkpoint
+    mid_dir = next((out / "checkpoints").glob("mid-*"))
+    state = read_checkpoint(mid_dir)
+    assert state is not None and state["num_timesteps"] == 8
+    assert state["extra"]["low_level_steps"] == option_lengths(load_from_pkl(mid_dir / "replay_buffer.pkl")).sum()
+
+    # Rerun to the end: mid's low-level steps are those of all 12 stored meta-transitions, before and after the resume.
+    interrupt.clear()
+    logs.clear()
+    manifest = train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=logs.append)
+    assert [line.split("]")[0][1:] for line in logs if "training" in line] == ["mid", "top"]
+    lengths = option_lengths(finished["mid"])
+    assert len(lengths) == 12 and 12 < lengths.sum() <= 36
+    assert manifest["nodes"]["mid"]["low_level_steps"] == lengths.sum()
+    assert manifest["nodes"]["top"]["low_level_steps"] == option_lengths(finished["top"]).sum()
+    assert not (out / "checkpoints").exists()
+    assert read_skill_metadata(out / manifest["nodes"]["mid"]["file"])["skill"]["metadata"]["low_level_steps"] == lengths.sum()
