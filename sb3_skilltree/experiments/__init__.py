@@ -1,0 +1,20 @@
+"""The paper's experiments: ``python -m sb3_skilltree.experiments walk|slope|jump|steps``."""
+
+from sb3_skilltree.experiments.aggregate import aggregate, iqm, stratified_bootstrap_ci
+from sb3_skilltree.experiments.configs import EXPERIMENTS, Arm, Experiment, get_experiment
+from sb3_skilltree.experiments.report import write_report
+from sb3_skilltree.experiments.runner import check_experiment, run_experiment, run_one
+
+__all__ = [
+    "EXPERIMENTS",
+    "Arm",
+    "Experiment",
+    "aggregate",
+    "check_experiment",
+    "get_experiment",
+    "iqm",
+    "run_experiment",
+    "run_one",
+    "stratified_bootstrap_ci",
+    "write_report",
+]

@@ -1,0 +1,91 @@
+"""``python -m sb3_skilltree.experiments NAME``: train every (arm, seed) of an experiment, then write its report.
+
+Examples::
+
+    python -m sb3_skilltree.experiments list
+    python -m sb3_skilltree.experiments walk                      # default seeds and budget, one process per core
+    python -m sb3_skilltree.experiments jump --arms ddpg_dense naf_dense --seeds 0 1 2 --steps 50000
+    python -m sb3_skilltree.experiments steps --report-only
+
+Rerunning a command skips finished runs and resumes interrupted ones (Ctrl-C or SIGTERM checkpoint first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+
+from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
+from sb3_skilltree.experiments.report import write_report
+from sb3_skilltree.experiments.runner import check_experiment, run_experiment
+from sb3_skilltree.hyperparams import HyperparameterError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sb3_skilltree.experiments", description=__doc__.split("\n\n")[0])
+    parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}, or 'list'")
+    parser.add_argument("--seeds", type=int, nargs="+", help="seeds (default: the experiment's)")
+    parser.add_argument("--arms", nargs="+", help="run only these arms (default: all)")
+    parser.add_argument("--steps", type=int, help="training budget per run in low-level steps (default: the experiment's)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: one per core)")
+    parser.add_argument("--runs-dir", default="runs", help="root folder of the runs (default: runs)")
+    parser.add_argument("--checkpoint-freq", type=int, default=5000, help="low-level steps between checkpoints")
+    parser.add_argument("--hyperparams-dir", help="folder of <algorithm>.yml zoo files (default: zoo_hyperparams/)")
+    parser.add_argument("--report-only", action="store_true", help="only write the report from finished runs")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point.
+
+    :param argv: command-line arguments (default: ``sys.argv[1:]``)
+    """
+    args = _parser().parse_args(argv)
+    if args.name == "list":
+        for experiment in EXPERIMENTS.values():
+            arms = ", ".join(f"{a.name} ({a.steps})" for a in experiment.arms)
+            print(f"{experiment.name}: {experiment.title}\n  seeds {list(experiment.seeds)}; arms (steps): {arms}")
+        return 0
+    try:
+        experiment = get_experiment(args.name)
+        if args.hyperparams_dir is not None:
+            experiment = replace(experiment, hyperparams_dir=args.hyperparams_dir)
+        if args.arms:
+            experiment = replace(experiment, arms=tuple(experiment.arm(name) for name in args.arms))
+        if args.steps is not None:
+            if args.steps < 1:
+                raise ValueError(f"--steps must be >= 1, got {args.steps}")
+            experiment = experiment.with_steps(args.steps)
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.checkpoint_freq < 1:
+            raise ValueError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
+        seeds = args.seeds if args.seeds is not None else list(experiment.seeds)
+        check_experiment(experiment, seeds, args.runs_dir)
+    except (ValueError, HyperparameterError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if not args.report_only:
+        from sb3_skilltree.checkpoint import TrainingInterrupted
+
+        try:
+            run_experiment(
+                experiment, seeds, args.runs_dir, args.workers, args.checkpoint_freq, progress_bar=not args.no_progress
+            )
+        except (KeyboardInterrupt, TrainingInterrupted):
+            print(
+                f"\ninterrupted: checkpoints are under {os.path.join(args.runs_dir, experiment.name)}; "
+                "rerun the same command to resume",
+                file=sys.stderr,
+            )
+            return 130
+    print(write_report(experiment, args.runs_dir))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""Aggregate scores over seeds the way rliable does: interquartile mean and stratified bootstrap intervals.
+
+Agarwal et al. (2021), *Deep Reinforcement Learning at the Edge of the Statistical Precipice*: with a handful of
+runs, report the interquartile mean (IQM, the mean of the middle 50 % of all run scores) and a percentile
+confidence interval from a *stratified* bootstrap, which resamples runs with replacement separately within each
+task so every resample keeps the same number of runs per task. This is a small reimplementation (rliable pulls in
+``arch``, ``scipy`` and ``seaborn``); ``tests/test_experiments_aggregate.py`` checks it against direct computations.
+
+Scores are arrays of shape ``(runs, tasks)``; a single task is a plain bootstrap over runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+Statistic = Callable[[np.ndarray], float]
+
+
+def _as_scores(scores: np.ndarray | list) -> np.ndarray:
+    data = np.asarray(scores, dtype=np.float64)
+    if data.ndim == 1:
+        data = data[:, None]
+    if data.ndim != 2 or data.shape[0] == 0 or data.shape[1] == 0:
+        raise ValueError(f"scores must have shape (runs, tasks) with at least one of each, got shape {data.shape}")
+    if not np.all(np.isfinite(data)):
+        raise ValueError("scores contain NaN or infinite values")
+    return data
+
+
+def iqm(scores: np.ndarray | list) -> float:
+    """Interquartile mean of all scores: drop the lowest and highest 25 % (``int(0.25 n)`` each), average the rest.
+
+    Same convention as ``scipy.stats.trim_mean(x, 0.25)`` used by rliable, so 3 runs give the plain mean.
+
+    :param scores: run scores, any shape (flattened)
+    """
+    data = np.sort(_as_scores(scores).ravel())
+    cut = int(0.25 * data.size)
+    return float(data[cut : data.size - cut].mean())
+
+
+def mean(scores: np.ndarray | list) -> float:
+    """Mean of all scores.
+
+    :param scores: run scores, any shape (flattened)
+    """
+    return float(_as_scores(scores).mean())
+
+
+def median(scores: np.ndarray | list) -> float:
+    """Median of all scores.
+
+    :param scores: run scores, any shape (flattened)
+    """
+    return float(np.median(_as_scores(scores)))
+
+
+def stratified_bootstrap_ci(
+    scores: np.ndarray | list,
+    statistic: Statistic = iqm,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile confidence interval of ``statistic`` under a bootstrap stratified by task.
+
+    :param scores: shape ``(runs, tasks)`` (or ``(runs,)`` for one task)
+    :param statistic: aggregate of a ``(runs, tasks)`` array, e.g. :func:`iqm`
+    :param confidence: coverage in (0, 1)
+    :param resamples: bootstrap resamples, >= 1
+    :param seed: seed of the resampling (same seed, same interval)
+    :return: ``(low, high)``
+    """
+    data = _as_scores(scores)
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    runs, tasks = data.shape
+    rng = np.random.default_rng(seed)
+    # One index matrix per resample: column j draws `runs` rows of task j with replacement (the stratification).
+    rows = rng.integers(0, runs, size=(resamples, runs, tasks))
+    columns = np.broadcast_to(np.arange(tasks), (runs, tasks))
+    values = np.array([statistic(data[rows[i], columns]) for i in range(resamples)])
+    alpha = (1.0 - confidence) / 2
+    low, high = np.quantile(values, [alpha, 1.0 - alpha])
+    return float(low), float(high)
+
+
+def aggregate(
+    scores: np.ndarray | list, statistic: Statistic = iqm, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """``(point estimate, ci_low, ci_high)`` of ``statistic`` with a stratified bootstrap interval.
+
+    :param scores: shape ``(runs, tasks)`` (or ``(runs,)``)
+    :param statistic: the aggregate, :func:`iqm` by default
+    :param confidence: coverage in (0, 1)
+    :param resamples: bootstrap resamples
+    :param seed: seed of the resampling
+    """
+    low, high = stratified_bootstrap_ci(scores, statistic, confidence, resamples, seed)
+    return statistic(_as_scores(scores)), low, high

@@ -1,0 +1,189 @@
+"""The paper's experiments as data: which agents (arms) train on which course, for how long, with which seeds.
+
+Every arm reads its hyperparameters from ``zoo_hyperparams/<algorithm>.yml`` (the course's entry), with the
+experiment's ``overrides`` on top (shorter warm-up for the short budgets a 2-core CPU allows). Budgets are in
+low-level environment steps for flat agents and in meta-steps (one skill choice) for meta-controllers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from sb3_skilltree.envs import COURSE_IDS
+
+#: Reward variants the paper tried for the jumping skill (section 5.2): dense forward reward, a bonus for
+#: standing on the box, a reward for jumping, no torque penalty, sparse rewards for getting onto the box.
+JUMP_REWARD_MODES = ("dense", "box_bonus", "jump", "no_torque", "sparse")
+#: The course settings the shipped skills and flat baselines trained with (a flip ends the episode, -20 per flip).
+TRAIN_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
+#: Short runs: start learning after 2k random steps instead of the zoo files' 5k-10k.
+SHORT_RUN: dict[str, Any] = {"learning_starts": 2000}
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One agent of an experiment, trained once per seed.
+
+    :param name: folder name under ``runs/<experiment>/`` (letters, digits, ``_``, ``-``)
+    :param label: name in tables and plots
+    :param algorithm: ``"DDPG"``, ``"NAF"``, ``"TD3"``, ``"SAC"`` (flat agents) or ``"DQN"`` (a meta-controller
+        over ``skills``)
+    :param course: registered course ID the agent trains on
+    :param steps: training budget (env steps; meta-steps for a meta-controller)
+    :param env_kwargs: course kwargs for training
+    :param eval_kwargs: course kwargs for evaluation (default: the registered course as it is, so every arm of an
+        experiment is judged on the same reward)
+    :param overrides: hyperparameters replacing the zoo file's
+    :param skills: names of shipped skills (``sb3_skilltree/pretrained/<name>.skill.pt``) a meta-controller picks from
+    :param option_steps: low-level steps per meta-step (meta-controllers)
+    :param group: what the arm is an instance of, for aggregation across arms (e.g. the algorithm over reward modes)
+    """
+
+    name: str
+    label: str
+    algorithm: str
+    course: str
+    steps: int
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    eval_kwargs: dict[str, Any] = field(default_factory=dict)
+    overrides: dict[str, Any] = field(default_factory=dict)
+    skills: tuple[str, ...] = ()
+    option_steps: int = 10
+    group: str | None = None
+
+    @property
+    def is_meta(self) -> bool:
+        """Whether this arm is a meta-controller over shipped skills."""
+        return bool(self.skills)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One of the paper's experiments.
+
+    :param name: CLI name
+    :param title: what it measures, with the paper's figure
+    :param paper_claim: what the paper reported (for the side-by-side in the report)
+    :param arms: the agents compared
+    :param seeds: default seeds
+    :param eval_interval: training steps (meta-steps for meta arms) between evaluations
+    :param eval_episodes: episodes per evaluation during training
+    :param final_episodes: episodes of the final evaluation (the table)
+    :param metrics: evaluation metrics shown in the report (keys of the evaluation rows)
+    :param hyperparams_dir: folder of the ``<algorithm>.yml`` zoo files (default: the repository's ``zoo_hyperparams``)
+    """
+
+    name: str
+    title: str
+    paper_claim: str
+    arms: tuple[Arm, ...]
+    seeds: tuple[int, ...] = (0, 1, 2)
+    eval_interval: int = 5000
+    eval_episodes: int = 3
+    final_episodes: int = 10
+    metrics: tuple[str, ...] = ("return",)
+    hyperparams_dir: str | None = None
+
+    def arm(self, name: str) -> Arm:
+        """The arm called ``name``.
+
+        :param name: an arm's ``name``
+        """
+        for arm in self.arms:
+            if arm.name == name:
+                return arm
+        raise ValueError(f"experiment {self.name!r} has no arm {name!r}; arms: {[a.name for a in self.arms]}")
+
+    def with_steps(self, steps: int) -> Experiment:
+        """The experiment with every flat arm's budget set to ``steps`` (meta arms: ``steps // option_steps``).
+
+        :param steps: low-level step budget per run
+        """
+        arms = tuple(replace(a, steps=max(1, steps // a.option_steps) if a.is_meta else steps) for a in self.arms)
+        return replace(self, arms=arms)
+
+
+def _walk() -> Experiment:
+    course = "SkillTree/CheetahWalk-v0"
+    return Experiment(
+        name="walk",
+        title="Walking skill: DDPG vs NAF on CheetahWalk-v0 (paper Fig 4)",
+        paper_claim="NAF performs much better than DDPG for the walking skill.",
+        arms=tuple(Arm(algo.lower(), algo, algo, course, 30_000, overrides=SHORT_RUN, group=algo) for algo in ("DDPG", "NAF")),
+        metrics=("return", "success"),
+    )
+
+
+def _slope() -> Experiment:
+    return Experiment(
+        name="slope",
+        title="Slope without and with a run-up (paper Figs 5-6), DDPG",
+        paper_claim=(
+            "Much better with a run-up; open question whether from momentum on the slope or from the easier flat "
+            "part adding reward. Answered here by the return earned on the slope section alone (x past the ramp's foot)."
+        ),
+        arms=(
+            Arm("no_run_up", "no run-up (case 1)", "DDPG", "SkillTree/CheetahSlope-v0", 30_000, overrides=SHORT_RUN),
+            Arm("run_up", "run-up (case 2)", "DDPG", "SkillTree/CheetahSlopeRunUp-v0", 30_000, overrides=SHORT_RUN),
+        ),
+        metrics=("return", "section_return", "section_steps"),
+    )
+
+
+def _jump() -> Experiment:
+    course = "SkillTree/CheetahBox-v0"
+    arms = tuple(
+        Arm(
+            f"{algo.lower()}_{mode}",
+            f"{algo}, {mode} reward",
+            algo,
+            course,
+            20_000,
+            env_kwargs={"reward_mode": mode},
+            overrides=SHORT_RUN,
+            group=algo,
+        )
+        for algo in ("DDPG", "NAF")
+        for mode in JUMP_REWARD_MODES
+    )
+    return Experiment(
+        name="jump",
+        title="Jumping skill: DDPG vs NAF on CheetahBox-v0 over the paper's reward variants (Figs 7-8)",
+        paper_claim="At most ~30 % success with any reward variant; NAF ahead of DDPG; flips after the jump.",
+        arms=arms,
+        seeds=(0, 1),
+        metrics=("return", "obstacles_cleared", "success", "flipped"),
+    )
+
+
+def _steps() -> Experiment:
+    course = "SkillTree/CheetahSteps-v0"
+    return Experiment(
+        name="steps",
+        title="Steps: DQN meta-controller over the shipped walk/jump skills vs flat DDPG (Figs 9-10)",
+        paper_claim="The meta-controller beat the flat DDPG baseline by about 20 reward points.",
+        arms=(
+            Arm("tree", "DQN over walk, jump", "DQN", course, 2000, env_kwargs=TRAIN_KWARGS, skills=("walk", "jump")),
+            Arm("ddpg", "flat DDPG (meta budget)", "DDPG", course, 20_000, env_kwargs=TRAIN_KWARGS, overrides=SHORT_RUN),
+        ),
+        eval_interval=500,
+        metrics=("return", "obstacles_cleared", "success", "flipped"),
+    )
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps())}
+
+
+def get_experiment(name: str) -> Experiment:
+    """The experiment called ``name``.
+
+    :param name: one of :data:`EXPERIMENTS`
+    :raises ValueError: unknown name (listing the known ones)
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; allowed: {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[name]
+
+
+__all__ = ["COURSE_IDS", "EXPERIMENTS", "JUMP_REWARD_MODES", "Arm", "Experiment", "get_experiment"]

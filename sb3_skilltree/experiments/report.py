@@ -1,0 +1,206 @@
+"""Report an experiment from its run folders: a markdown table (IQM and 95 % stratified bootstrap CIs over seeds)
+and PNG learning curves, written to ``runs/<experiment>/report.md`` and ``report.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_skilltree.experiments.aggregate import aggregate
+from sb3_skilltree.experiments.configs import Experiment
+from sb3_skilltree.experiments.runner import RESULT, run_dir
+
+METRIC_NAMES = {
+    "return": "return",
+    "success": "success rate",
+    "flipped": "flip rate",
+    "obstacles_cleared": "obstacles cleared",
+    "section_return": "return on the obstacle section",
+    "section_steps": "steps on the obstacle section",
+}
+
+
+def load_results(experiment: Experiment, runs_dir: str | Path) -> dict[str, list[dict[str, Any]]]:
+    """The finished runs' ``result.json`` per arm (seeds in order; unfinished seeds are skipped).
+
+    :param experiment: the experiment
+    :param runs_dir: root of all runs
+    """
+    results: dict[str, list[dict[str, Any]]] = {}
+    for arm in experiment.arms:
+        folder = Path(runs_dir) / experiment.name / arm.name
+        paths = sorted(folder.glob(f"seed*/{RESULT}"), key=lambda p: int(p.parent.name[4:]))
+        results[arm.name] = [json.loads(p.read_text()) for p in paths]
+    return results
+
+
+def load_curves(experiment: Experiment, runs_dir: str | Path, seeds: list[int], arm_name: str) -> dict[int, dict[int, dict]]:
+    """Evaluation rows of one arm: ``{seed: {timesteps: {metric: mean over the episodes, "low_level_steps": ...}}}``.
+
+    :param experiment: the experiment
+    :param runs_dir: root of all runs
+    :param seeds: the seeds to read
+    :param arm_name: the arm
+    """
+    curves: dict[int, dict[int, dict]] = {}
+    for seed in seeds:
+        path = run_dir(runs_dir, experiment, experiment.arm(arm_name), seed) / "evaluations.csv"
+        if not path.is_file():
+            continue
+        by_step: dict[int, list[dict[str, str]]] = defaultdict(list)
+        with open(path, newline="") as file:
+            for row in csv.DictReader(file):
+                by_step[int(row["timesteps"])].append(row)
+        curves[seed] = {
+            step: {
+                key: float(np.mean([float(r[key]) for r in rows])) for key in rows[0] if key not in ("episode", "timesteps")
+            }
+            for step, rows in sorted(by_step.items())
+        }
+    return curves
+
+
+def _cell(values: list[float] | np.ndarray, digits: int) -> str:
+    point, low, high = aggregate(values)
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def summary_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str:
+    """Markdown table: per arm, the IQM [95 % CI] over seeds of each metric's final evaluation mean.
+
+    :param experiment: the experiment
+    :param results: :func:`load_results`
+    """
+    header = ["arm", "seeds", "steps", "low-level steps", "wall s / run"] + [
+        METRIC_NAMES.get(m, m) for m in experiment.metrics
+    ]
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    for arm in experiment.arms:
+        runs = results.get(arm.name, [])
+        if not runs:
+            lines.append(f"| {arm.label} | 0 | {arm.steps} | - | - |" + " - |" * len(experiment.metrics))
+            continue
+        cells = [
+            arm.label,
+            ",".join(str(r["seed"]) for r in runs),
+            str(arm.steps),
+            f"{np.mean([r['low_level_steps'] for r in runs]):.0f}",
+            f"{np.mean([r['wall_seconds'] for r in runs]):.0f}",
+        ]
+        cells += [
+            _cell([r["final"][m] for r in runs], 1 if m.endswith(("return", "steps")) else 2) for m in experiment.metrics
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def group_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str | None:
+    """Markdown table aggregating each ``group`` across its arms as tasks (stratified bootstrap over seeds per arm).
+
+    :param experiment: the experiment
+    :param results: :func:`load_results`
+    :return: None when no arm has a group or a group's arms do not share the same finished seeds
+    """
+    groups: dict[str, list[str]] = defaultdict(list)
+    for arm in experiment.arms:
+        if arm.group is not None:
+            groups[arm.group].append(arm.name)
+    if not groups or all(len(names) < 2 for names in groups.values()):
+        return None
+    header = ["group", "arms (tasks)", "seeds"] + [METRIC_NAMES.get(m, m) for m in experiment.metrics]
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    for group, names in groups.items():
+        seed_sets = [tuple(r["seed"] for r in results.get(name, [])) for name in names]
+        if not seed_sets[0] or any(s != seed_sets[0] for s in seed_sets):
+            lines.append(f"| {group} | {len(names)} | (arms do not share finished seeds) |" + " - |" * len(experiment.metrics))
+            continue
+        cells = [group, str(len(names)), ",".join(map(str, seed_sets[0]))]
+        for metric in experiment.metrics:
+            scores = np.array([[r["final"][metric] for r in results[name]] for name in names]).T  # (seeds, arms)
+            cells.append(_cell(scores, 1 if metric.endswith(("return", "steps")) else 2))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str, list[dict[str, Any]]], path: Path) -> Path:
+    """Learning curves: IQM over seeds of each metric against low-level steps, with a 95 % bootstrap band.
+
+    :param experiment: the experiment
+    :param runs_dir: root of all runs
+    :param results: :func:`load_results`
+    :param path: the PNG to write
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = experiment.metrics
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.6), squeeze=False)
+    for arm in experiment.arms:
+        seeds = [r["seed"] for r in results.get(arm.name, [])]
+        curves = load_curves(experiment, runs_dir, seeds, arm.name)
+        if not curves:
+            continue
+        steps = sorted(set.intersection(*(set(c) for c in curves.values())))
+        if not steps:
+            continue
+        xs = [np.mean([curves[s][t]["low_level_steps"] for s in curves]) for t in steps]
+        for axis, metric in zip(axes[0], metrics, strict=True):
+            stats = np.array([aggregate([curves[s][t][metric] for s in curves]) for t in steps])
+            (line,) = axis.plot(xs, stats[:, 0], label=arm.label)
+            axis.fill_between(xs, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
+    for axis, metric in zip(axes[0], metrics, strict=True):
+        axis.set_xlabel("low-level env steps (this run's own)")
+        axis.set_ylabel(f"{METRIC_NAMES.get(metric, metric)} (IQM over seeds)")
+        axis.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(experiment.title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: bool = True) -> str:
+    """Write ``report.md`` (and ``report.png``) for ``experiment`` from whatever runs have finished.
+
+    :param experiment: the experiment
+    :param runs_dir: root of all runs
+    :param figure: also plot the learning curves
+    :return: the markdown text
+    """
+    results = load_results(experiment, runs_dir)
+    out = Path(runs_dir) / experiment.name
+    parts = [
+        f"# {experiment.title}",
+        "",
+        f"Paper: {experiment.paper_claim}",
+        "",
+        f"Final evaluation: {experiment.final_episodes} deterministic episodes per run on seeded layouts; each cell is the "
+        "interquartile mean over seeds of the per-run mean, with a 95 % stratified bootstrap interval (2000 resamples).",
+        "",
+        summary_table(experiment, results),
+    ]
+    groups = group_table(experiment, results)
+    if groups is not None:
+        parts += [
+            "",
+            "Aggregated over the arms of each group (the arms are the tasks of the stratified bootstrap):",
+            "",
+            groups,
+        ]
+    if figure and any(results.values()):
+        png = plot_curves(experiment, runs_dir, results, out / "report.png")
+        parts += ["", f"![learning curves]({png.name})"]
+    text = "\n".join(parts) + "\n"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text(text)
+    return text

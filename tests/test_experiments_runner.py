@@ -1,0 +1,146 @@
+import csv
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sb3_skilltree.experiments import (
+    EXPERIMENTS,
+    Arm,
+    Experiment,
+    check_experiment,
+    get_experiment,
+    run_experiment,
+    write_report,
+)
+from sb3_skilltree.experiments.runner import run_dir
+from sb3_skilltree.hyperparams import HyperparameterError
+
+TINY = {"learning_starts": 100, "policy_kwargs": {"net_arch": [16, 16]}, "buffer_size": 2000}
+
+
+def tiny_experiment(**changes) -> Experiment:
+    arms = (
+        Arm("ddpg", "DDPG", "DDPG", "SkillTree/CheetahSlope-v0", 300, overrides=TINY, group="all"),
+        Arm("naf", "NAF", "NAF", "SkillTree/CheetahSlopeRunUp-v0", 300, overrides=TINY, group="all"),
+    )
+    experiment = Experiment(
+        name="tiny",
+        title="tiny",
+        paper_claim="-",
+        arms=arms,
+        seeds=(0,),
+        eval_interval=150,
+        eval_episodes=1,
+        final_episodes=2,
+        metrics=("return", "section_return", "success"),
+    )
+    return replace(experiment, **changes)
+
+
+def read_rows(path):
+    with open(path, newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def test_every_experiment_passes_its_own_checks(tmp_path):
+    for experiment in EXPERIMENTS.values():
+        check_experiment(experiment, list(experiment.seeds), tmp_path)
+
+
+def test_the_paper_experiments_are_all_there():
+    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps"}
+    jump = get_experiment("jump")
+    assert {a.env_kwargs["reward_mode"] for a in jump.arms} == {"dense", "box_bonus", "jump", "no_torque", "sparse"}
+    assert {a.algorithm for a in jump.arms} == {"DDPG", "NAF"}
+    assert all(a.eval_kwargs == {} for a in jump.arms)  # every variant judged on the same course reward
+    steps = get_experiment("steps")
+    assert steps.arm("tree").is_meta and steps.arm("tree").skills == ("walk", "jump")
+
+
+def test_run_resume_and_report(tmp_path):
+    experiment = tiny_experiment()
+    results = run_experiment(
+        experiment, runs_dir=tmp_path, workers=1, checkpoint_freq=100, progress_bar=False, log=lambda _: None
+    )
+    assert [r["arm"]["name"] for r in results] == ["ddpg", "naf"]
+    for arm in experiment.arms:
+        folder = run_dir(tmp_path, experiment, arm, 0)
+        rows = read_rows(folder / "evaluations.csv")
+        assert [int(r["timesteps"]) for r in rows] == [150, 300]
+        result = json.loads((folder / "result.json").read_text())
+        assert result["steps"] == 300 and result["low_level_steps"] == 300
+        assert len(result["episodes"]) == 2
+        assert result["final"]["return"] == pytest.approx(np.mean([e["return"] for e in result["episodes"]]))
+        # The slope section starts at the ramp's foot: every step before it is outside the section.
+        assert 0 <= result["final"]["section_steps"] <= 1000
+        assert (folder / "monitor.csv").is_file() and (folder / "model.zip").is_file()
+        assert not (folder / "checkpoints").exists()
+    # Finished runs are read back, not rerun.
+    mtime = (run_dir(tmp_path, experiment, experiment.arms[0], 0) / "result.json").stat().st_mtime_ns
+    again = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    assert again == results
+    assert (run_dir(tmp_path, experiment, experiment.arms[0], 0) / "result.json").stat().st_mtime_ns == mtime
+
+    text = write_report(experiment, tmp_path)
+    assert "| DDPG | 0 | 300 | 300 |" in text and "| NAF | 0 | 300 | 300 |" in text
+    assert "Aggregated over the arms" in text
+    assert (tmp_path / "tiny" / "report.md").read_text() == text
+    assert (tmp_path / "tiny" / "report.png").stat().st_size > 1000
+
+
+def test_a_changed_budget_is_refused_before_training(tmp_path):
+    experiment = tiny_experiment(arms=tiny_experiment().arms[:1])
+    run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    with pytest.raises(ValueError, match="trained for 300 steps, this run asks for 400"):
+        check_experiment(experiment.with_steps(400), [0], tmp_path)
+
+
+def test_meta_controller_arm(tmp_path):
+    arm = Arm(
+        "tree",
+        "tree",
+        "DQN",
+        "SkillTree/CheetahSteps-v0",
+        40,
+        skills=("walk", "jump"),
+        option_steps=10,
+        overrides={"learning_starts": 10, "policy_kwargs": {"net_arch": [16]}},
+    )
+    experiment = tiny_experiment(arms=(arm,), eval_interval=200, metrics=("return", "obstacles_cleared"))
+    (result,) = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    assert result["steps"] == 40
+    assert 40 <= result["low_level_steps"] <= 400  # meta-steps of at most 10 low-level steps each
+    rows = read_rows(run_dir(tmp_path, experiment, arm, 0) / "evaluations.csv")
+    assert [int(r["timesteps"]) for r in rows] == [20, 40]  # every 200 low-level steps = 20 meta-steps
+
+
+def test_parallel_workers(tmp_path):
+    experiment = tiny_experiment(seeds=(0, 1), arms=tiny_experiment().arms[1:])
+    results = run_experiment(experiment, runs_dir=tmp_path, workers=2, progress_bar=False, log=lambda _: None)
+    assert [r["seed"] for r in results] == [0, 1]
+    assert results[0]["episodes"] != results[1]["episodes"]  # different seeds, different agents
+
+
+@pytest.mark.parametrize(
+    "arm_changes, error, match",
+    [
+        ({"course": "SkillTree/NoSuchCourse-v0"}, ValueError, "not a registered environment"),
+        ({"algorithm": "PPO"}, ValueError, "unknown algorithm 'PPO'"),
+        ({"overrides": {"learning_startz": 5}}, HyperparameterError, "does not accept override 'learning_startz'"),
+        ({"env_kwargs": {"reward_mode": "fast"}}, ValueError, "unknown reward_mode 'fast'"),
+        ({"steps": 0}, ValueError, "steps must be >= 1"),
+        ({"algorithm": "DQN", "skills": ("walk", "fly")}, ValueError, "no shipped skill 'fly'"),
+    ],
+)
+def test_bad_arms_are_refused_before_training(tmp_path, arm_changes, error, match):
+    arm = replace(tiny_experiment().arms[0], **arm_changes)
+    with pytest.raises(error, match=match):
+        run_experiment(tiny_experiment(arms=(arm,)), runs_dir=tmp_path, workers=1, progress_bar=False)
+    assert not (tmp_path / "tiny").exists()
+
+
+def test_bad_seeds(tmp_path):
+    with pytest.raises(ValueError, match="seeds"):
+        check_experiment(tiny_experiment(), [], tmp_path)
