@@ -1,4 +1,4 @@
-"""Command line: ``python -m sb3_skilltree {demo,courses} ...``."""
+"""Command line: ``python -m sb3_skilltree {demo,courses,train-tree} ...``."""
 
 from __future__ import annotations
 

@@ -35,6 +35,13 @@ def test_ddpg_and_td3_files_cover_every_course(env_id, algorithm):
     assert kwargs["policy_kwargs"]["net_arch"]
 
 
+@pytest.mark.parametrize("algorithm", ["ddpg", "naf", "td3", "dqn"])
+def test_every_file_has_an_explicit_entry_per_course_and_a_default(algorithm):
+    entries = read_zoo_file(ZOO / f"{algorithm}.yml")
+    expected = {*COURSES, "default"} | (set() if algorithm == "dqn" else {"HalfCheetah-v5", "Pendulum-v1"})
+    assert expected <= set(entries)
+
+
 @pytest.mark.parametrize("env_id", COURSES)
 def test_dqn_file_covers_every_course(env_id):
     kwargs, zoo = algorithm_kwargs(DQN, env_id, ZOO / "dqn.yml")

@@ -35,6 +35,9 @@ HalfCheetah-v5: &cheetah-defaults
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
+# Any other continuous-control env (rl-zoo3 and sb3_skilltree.hyperparams fall back to it).
+default: *cheetah-defaults
+
 SkillTree/CheetahWalk-v0:
   <<: *cheetah-defaults
 

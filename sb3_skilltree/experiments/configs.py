@@ -139,7 +139,7 @@ def _jump() -> Experiment:
             f"{algo}, {mode} reward",
             algo,
             course,
-            20_000,
+            15_000,
             env_kwargs={"reward_mode": mode},
             overrides=SHORT_RUN,
             group=algo,
