@@ -144,3 +144,14 @@ def test_bad_arms_are_refused_before_training(tmp_path, arm_changes, error, matc
 def test_bad_seeds(tmp_path):
     with pytest.raises(ValueError, match="seeds"):
         check_experiment(tiny_experiment(), [], tmp_path)
+
+
+def test_arm_seeds_and_longest_runs_first(tmp_path):
+    long = replace(tiny_experiment().arms[0], name="long", steps=400, seeds=(1,))
+    experiment = tiny_experiment(arms=(tiny_experiment().arms[1], long), seeds=(0, 1))
+    order: list[str] = []
+    results = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=order.append)
+    assert [(r["arm"]["name"], r["seed"]) for r in results] == [("naf", 0), ("naf", 1), ("long", 1)]
+    assert not (tmp_path / "tiny" / "long" / "seed0").exists()
+    created = sorted((tmp_path / "tiny").glob("*/seed*/result.json"), key=lambda p: p.stat().st_mtime_ns)
+    assert created[0].parent.parent.name == "long"  # the 400-step run went first

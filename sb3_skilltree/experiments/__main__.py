@@ -29,7 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}, or 'list'")
     parser.add_argument("--seeds", type=int, nargs="+", help="seeds (default: the experiment's)")
     parser.add_argument("--arms", nargs="+", help="run only these arms (default: all)")
-    parser.add_argument("--steps", type=int, help="training budget per run in low-level steps (default: the experiment's)")
+    parser.add_argument(
+        "--steps", type=int, help="set every arm's budget to this many low-level steps (meta arms: steps // option_steps)"
+    )
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: one per core)")
     parser.add_argument("--runs-dir", default="runs", help="root folder of the runs (default: runs)")
     parser.add_argument("--checkpoint-freq", type=int, default=5000, help="low-level steps between checkpoints")
@@ -47,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.name == "list":
         for experiment in EXPERIMENTS.values():
-            arms = ", ".join(f"{a.name} ({a.steps})" for a in experiment.arms)
+            arms = ", ".join(f"{a.name} ({a.steps}{f', seeds {list(a.seeds)}' if a.seeds else ''})" for a in experiment.arms)
             print(f"{experiment.name}: {experiment.title}\n  seeds {list(experiment.seeds)}; arms (steps): {arms}")
         return 0
     try:

@@ -38,6 +38,7 @@ class Arm:
     :param skills: names of shipped skills (``sb3_skilltree/pretrained/<name>.skill.pt``) a meta-controller picks from
     :param option_steps: low-level steps per meta-step (meta-controllers)
     :param group: what the arm is an instance of, for aggregation across arms (e.g. the algorithm over reward modes)
+    :param seeds: seeds of this arm when they differ from the experiment's (e.g. one seed of a very long run)
     """
 
     name: str
@@ -51,6 +52,7 @@ class Arm:
     skills: tuple[str, ...] = ()
     option_steps: int = 10
     group: str | None = None
+    seeds: tuple[int, ...] | None = None
 
     @property
     def is_meta(self) -> bool:
@@ -166,6 +168,17 @@ def _steps() -> Experiment:
         arms=(
             Arm("tree", "DQN over walk, jump", "DQN", course, 2000, env_kwargs=TRAIN_KWARGS, skills=("walk", "jump")),
             Arm("ddpg", "flat DDPG (meta budget)", "DDPG", course, 20_000, env_kwargs=TRAIN_KWARGS, overrides=SHORT_RUN),
+            # The tree's ~20k meta-controller steps plus the 140k its shipped skills trained for; one seed (~40 min here).
+            Arm(
+                "ddpg_equal",
+                "flat DDPG (equal budget, skills counted)",
+                "DDPG",
+                course,
+                160_000,
+                env_kwargs=TRAIN_KWARGS,
+                overrides=SHORT_RUN,
+                seeds=(0,),
+            ),
         ),
         eval_interval=500,
         metrics=("return", "obstacles_cleared", "success", "flipped"),

@@ -66,6 +66,13 @@ def load_curves(experiment: Experiment, runs_dir: str | Path, seeds: list[int], 
     return curves
 
 
+def _budget(runs: list[dict[str, Any]]) -> str:
+    """Mean low-level steps of the runs, plus the skills' own training steps when the arm uses shipped skills."""
+    own = float(np.mean([r["low_level_steps"] for r in runs]))
+    skills = int(runs[0].get("skill_training_steps", 0))
+    return f"{own:.0f} (+{skills} skills = {own + skills:.0f})" if skills else f"{own:.0f}"
+
+
 def _cell(values: list[float] | np.ndarray, digits: int) -> str:
     point, low, high = aggregate(values)
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
@@ -90,7 +97,7 @@ def summary_table(experiment: Experiment, results: dict[str, list[dict[str, Any]
             arm.label,
             ",".join(str(r["seed"]) for r in runs),
             str(arm.steps),
-            f"{np.mean([r['low_level_steps'] for r in runs]):.0f}",
+            _budget(runs),
             f"{np.mean([r['wall_seconds'] for r in runs]):.0f}",
         ]
         cells += [

@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 from sb3_skilltree.evaluation import EpisodeStats, rollout
 from sb3_skilltree.experiments.configs import Arm, Experiment
 from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
+from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, read_skill_metadata
 from sb3_skilltree.options.skill_io import KNOWN_ALGORITHMS, algorithm_class
 from sb3_skilltree.tree.train import LowLevelStepCounter
 
@@ -93,6 +93,28 @@ def arm_setup(
     return algorithm, str(zoo.get("policy", "MlpPolicy")), {**kwargs, **copy.deepcopy(arm.overrides)}
 
 
+def arm_seeds(arm: Arm, seeds: Sequence[int]) -> list[int]:
+    """The seeds an arm runs: its own when it has them (and they are among ``seeds``), else ``seeds``.
+
+    :param arm: the arm
+    :param seeds: the seeds asked for
+    """
+    if arm.seeds is None:
+        return list(seeds)
+    return [s for s in arm.seeds if s in seeds]
+
+
+def skill_training_steps(arm: Arm) -> int:
+    """Low-level steps the arm's shipped skills were trained for (their files' metadata; 0 for a flat arm).
+
+    :param arm: the arm
+    """
+    total = 0
+    for name in arm.skills:
+        total += int(read_skill_metadata(PRETRAINED / f"{name}.skill.pt")["skill"]["metadata"].get("low_level_steps", 0))
+    return total
+
+
 def _section_start(env: gym.Env) -> float | None:
     """The torso x where the course's first obstacle starts (None on flat ground)."""
     obstacles = getattr(env.unwrapped, "obstacles", ())
@@ -131,7 +153,7 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int], runs_dir: str
         for name in arm.skills:
             if not (PRETRAINED / f"{name}.skill.pt").is_file():
                 raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
-        for seed in seeds:
+        for seed in arm_seeds(arm, seeds):
             result = run_dir(runs_dir, experiment, arm, seed) / RESULT
             if result.is_file() and json.loads(result.read_text()).get("steps") != arm.steps:
                 raise ValueError(
@@ -349,6 +371,7 @@ def run_one(
         "seed": seed,
         "steps": arm.steps,
         "low_level_steps": context.counter.steps,
+        "skill_training_steps": skill_training_steps(arm),
         "wall_seconds": round(extra_state()["wall_seconds"], 1),
         "final": {key: float(np.mean([row[key] for row in rows])) for key in EVAL_FIELDS[3:]},
         "episodes": rows,
@@ -393,8 +416,10 @@ def run_experiment(
     """
     seeds = list(experiment.seeds if seeds is None else seeds)
     check_experiment(experiment, seeds, runs_dir)
-    jobs = [(arm, seed) for arm in experiment.arms for seed in seeds]
+    jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(arm, seeds)]
     todo = [(a, s) for a, s in jobs if not (run_dir(runs_dir, experiment, a, s) / RESULT).is_file()]
+    # Longest runs first, so no core idles at the end while one long run finishes alone.
+    todo.sort(key=lambda job: -job[0].steps * (job[0].option_steps if job[0].is_meta else 1))
     log(
         f"[{experiment.name}] {len(jobs)} runs, {len(jobs) - len(todo)} already done, "
         f"results under {Path(runs_dir) / experiment.name}"
