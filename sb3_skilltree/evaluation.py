@@ -25,8 +25,8 @@ class EpisodeStats:
     :param success: ``info["is_success"]`` at the last step
     :param flipped: whether the cheetah was flipped at any step
     :param length: number of steps
-    :param section_return: return earned on the steps that ended with the torso past ``section_start``
-        (0 when no section was given)
+    :param section_return: return earned on the steps that ended with the torso in
+        ``[section_start, section_end]`` (0 when no section was given)
     :param section_steps: number of those steps
     :param x_positions: torso x at every step (when recorded)
     :param frames: rendered frames (when recorded)
@@ -51,6 +51,7 @@ def rollout(
     frame_every: int = 0,
     on_step: Callable[[dict[str, Any]], None] | None = None,
     section_start: float | None = None,
+    section_end: float | None = None,
 ) -> EpisodeStats:
     """Run one episode with ``predict`` choosing every low-level action.
 
@@ -61,6 +62,7 @@ def rollout(
     :param frame_every: keep ``env.render()`` every this many steps (0: no frames; needs ``render_mode="rgb_array"``)
     :param on_step: called with each step's info (e.g. to record which skill acted)
     :param section_start: torso x (m) from which rewards also count towards ``section_return`` (e.g. a ramp's foot)
+    :param section_end: torso x (m) up to which they count (e.g. the ramp's top; None: no upper end)
     """
     obs, info = env.reset(seed=seed)
     total, length, flipped = 0.0, 0, False
@@ -72,7 +74,8 @@ def rollout(
         obs, reward, terminated, truncated, info = env.step(predict(obs))
         total += float(reward)
         flipped |= bool(info.get("flipped", False))
-        if section_start is not None and float(info["x_position"]) >= section_start:
+        x = float(info["x_position"])
+        if section_start is not None and x >= section_start and (section_end is None or x <= section_end):
             section_total += float(reward)
             section_steps += 1
         if record_x:

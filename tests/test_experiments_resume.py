@@ -60,4 +60,43 @@ def test_killed_run_resumes(tmp_path, signum):
     with open(folder / "evaluations.csv", newline="") as file:
         assert [int(row["timesteps"]) for row in csv.DictReader(file)] == [1000, 2000, 3000]  # none lost, none twice
     with open(folder / "monitor.csv") as file:
-        assert len(file.readlines()) >= episodes_before  # appended to, not overwritten
+        lines = file.readlines()
+    # Two header lines, then the complete 1000-step episodes: those before the checkpoint, kept, and those of the
+    # resumed run (which starts a new episode); none logged between the checkpoint and the kill survives twice.
+    assert len(lines) == 2 + stopped_at // 1000 + (3000 - stopped_at) // 1000 and episodes_before >= 2
+    assert all(line.split(",")[1] == "1000" for line in lines[2:])
+
+
+PARALLEL = """
+import sys
+from sb3_skilltree.experiments import Arm, Experiment, run_experiment
+
+tiny = {"learning_starts": 100, "policy_kwargs": {"net_arch": [16, 16]}, "train_freq": 4}
+arm = Arm("ddpg", "DDPG", "DDPG", "SkillTree/CheetahWalk-v0", 20000, overrides=tiny)
+experiment = Experiment("par", "par", "-", (arm,), seeds=(0, 1, 2, 3), eval_interval=10000, eval_episodes=1, final_episodes=1)
+if __name__ == "__main__":  # spawned workers import this file again
+    try:
+        run_experiment(experiment, runs_dir=sys.argv[1], workers=2, checkpoint_freq=250, progress_bar=False)
+    except KeyboardInterrupt:
+        sys.exit(130)
+"""
+
+
+def test_parallel_run_stops_every_worker_on_sigterm(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(PARALLEL)
+    runs = tmp_path / "runs" / "par" / "ddpg"
+    process = subprocess.Popen([sys.executable, str(script), str(tmp_path / "runs")], stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 180
+    states = [runs / f"seed{k}" / "checkpoints" / "checkpoint.json" for k in range(4)]
+    while sum(_checkpoint_step(p) >= 500 for p in states) < 2 and process.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert process.poll() is None, process.stderr.read() if process.stderr else ""
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=90)
+    assert process.returncode == 130, err
+    # The two running seeds stopped at their checkpoints; the two queued ones never started (nor trained to the end).
+    assert not list(runs.glob("seed*/result.json"))
+    started = sorted(p.parent.parent.name for p in runs.glob("seed*/checkpoints/checkpoint.json"))
+    assert len(started) == 2
+    assert all(_checkpoint_step(p) < 20000 for p in states if p.is_file())

@@ -93,7 +93,7 @@ def test_run_resume_and_report(tmp_path):
 def test_a_changed_budget_is_refused_before_training(tmp_path):
     experiment = tiny_experiment(arms=tiny_experiment().arms[:1])
     run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
-    with pytest.raises(ValueError, match="trained for 300 steps, this run asks for 400"):
+    with pytest.raises(ValueError, match="is for a budget of 300 steps, this run asks for 400"):
         check_experiment(experiment.with_steps(400), [0], tmp_path)
 
 
@@ -130,7 +130,9 @@ def test_parallel_workers(tmp_path):
         ({"algorithm": "PPO"}, ValueError, "unknown algorithm 'PPO'"),
         ({"overrides": {"learning_startz": 5}}, HyperparameterError, "does not accept override 'learning_startz'"),
         ({"env_kwargs": {"reward_mode": "fast"}}, ValueError, "unknown reward_mode 'fast'"),
-        ({"steps": 0}, ValueError, "steps must be >= 1"),
+        ({"steps": 0}, ValueError, "steps and option_steps must be >= 1"),
+        ({"option_steps": 0}, ValueError, "steps and option_steps must be >= 1"),
+        ({"steps": 100}, ValueError, "learning_starts=100 >= the budget of 100 steps"),
         ({"algorithm": "DQN", "skills": ("walk", "fly")}, ValueError, "no shipped skill 'fly'"),
     ],
 )
@@ -155,3 +157,49 @@ def test_arm_seeds_and_longest_runs_first(tmp_path):
     assert not (tmp_path / "tiny" / "long" / "seed0").exists()
     created = sorted((tmp_path / "tiny").glob("*/seed*/result.json"), key=lambda p: p.stat().st_mtime_ns)
     assert created[0].parent.parent.name == "long"  # the 400-step run went first
+
+
+def test_repeated_seeds_or_arms_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="seeds must not repeat"):
+        check_experiment(tiny_experiment(), [0, 0], tmp_path)
+    arm = tiny_experiment().arms[0]
+    with pytest.raises(ValueError, match="arm names must be present and unique"):
+        check_experiment(tiny_experiment(arms=(arm, arm)), [0], tmp_path)
+    with pytest.raises(ValueError, match="eval_episodes must be an int >= 1"):
+        check_experiment(tiny_experiment(eval_episodes=0), [0], tmp_path)
+
+
+def test_an_interrupted_run_with_another_budget_is_refused(tmp_path):
+    from sb3_skilltree.checkpoint import STATE
+
+    experiment = tiny_experiment(arms=tiny_experiment().arms[:1])
+    checkpoints = run_dir(tmp_path, experiment, experiment.arms[0], 0) / "checkpoints"
+    checkpoints.mkdir(parents=True)
+    state = {"num_timesteps": 100, "total_timesteps": 999, "algorithm": "DDPG", "complete": False, "extra": {}}
+    state["files"] = {"model": "model.zip", "replay_buffer": None}
+    (checkpoints / STATE).write_text(json.dumps(state))
+    with pytest.raises(ValueError, match="is for a budget of 999 steps, this run asks for 300"):
+        check_experiment(experiment, [0], tmp_path)
+
+
+def test_section_is_the_obstacles_extent():
+    import gymnasium as gym
+
+    from sb3_skilltree.experiments.training import course_section
+
+    slope = gym.make("SkillTree/CheetahSlopeRunUp-v0")
+    (ramp,) = slope.unwrapped.obstacles
+    assert course_section(slope) == (ramp.x, ramp.x + ramp.length)  # the ramp only, not the plateau
+    assert course_section(gym.make("SkillTree/CheetahWalk-v0")) is None
+
+
+def test_truncated_evaluations_drop_later_and_half_written_rows(tmp_path):
+    from sb3_skilltree.experiments.training import EVAL_FIELDS, truncate_evaluations, write_rows
+
+    path = tmp_path / "evaluations.csv"
+    row = dict.fromkeys(EVAL_FIELDS, 1.0)
+    write_rows(path, [{**row, "timesteps": 100}, {**row, "timesteps": 200}, {**row, "timesteps": 300}])
+    with open(path, "a") as file:
+        file.write("400,5,0,12.5")  # a kill in the middle of a row
+    truncate_evaluations(path, after=250)
+    assert [int(r["timesteps"]) for r in read_rows(path)] == [100, 200]

@@ -8,9 +8,13 @@ low-level environment steps for flat agents and in meta-steps (one skill choice)
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 from sb3_skilltree.envs import COURSE_IDS
+from sb3_skilltree.options import read_skill_metadata
+
+PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
 
 #: Reward variants the paper tried for the jumping skill (section 5.2): dense forward reward, a bonus for
 #: standing on the box, a reward for jumping, no torque penalty, sparse rewards for getting onto the box.
@@ -39,6 +43,8 @@ class Arm:
     :param option_steps: low-level steps per meta-step (meta-controllers)
     :param group: what the arm is an instance of, for aggregation across arms (e.g. the algorithm over reward modes)
     :param seeds: seeds of this arm when they differ from the experiment's (e.g. one seed of a very long run)
+    :param budget_of: name of a meta-controller arm whose whole budget this flat arm gets: that arm's low-level
+        steps plus its skills' training steps (kept when :meth:`Experiment.with_steps` changes the budgets)
     """
 
     name: str
@@ -53,6 +59,7 @@ class Arm:
     option_steps: int = 10
     group: str | None = None
     seeds: tuple[int, ...] | None = None
+    budget_of: str | None = None
 
     @property
     def is_meta(self) -> bool:
@@ -102,8 +109,25 @@ class Experiment:
 
         :param steps: low-level step budget per run
         """
-        arms = tuple(replace(a, steps=max(1, steps // a.option_steps) if a.is_meta else steps) for a in self.arms)
-        return replace(self, arms=arms)
+        arms = [replace(a, steps=max(1, steps // a.option_steps) if a.is_meta else steps) for a in self.arms]
+        by_name = {a.name: a for a in arms}
+        for i, arm in enumerate(arms):
+            if arm.budget_of is not None:
+                meta = by_name[arm.budget_of]
+                arms[i] = replace(arm, steps=meta.steps * meta.option_steps + skill_training_steps(meta))
+        return replace(self, arms=tuple(arms))
+
+
+def skill_training_steps(arm: Arm) -> int:
+    """Low-level steps the arm's shipped skills were trained for (their files' metadata; 0 for a flat arm).
+
+    :param arm: the arm
+    """
+    total = 0
+    for name in arm.skills:
+        metadata = read_skill_metadata(PRETRAINED / f"{name}.skill.pt")["skill"]["metadata"]
+        total += int(metadata.get("low_level_steps", 0))
+    return total
 
 
 def _walk() -> Experiment:
@@ -123,13 +147,14 @@ def _slope() -> Experiment:
         title="Slope without and with a run-up (paper Figs 5-6), DDPG",
         paper_claim=(
             "Much better with a run-up; open question whether from momentum on the slope or from the easier flat "
-            "part adding reward. Answered here by the return earned on the slope section alone (x past the ramp's foot)."
+            "part adding reward. Answered here by the reward per step on the ramp alone (torso between the ramp's "
+            "foot and top), the return earned there, and how often the top is reached (obstacles cleared)."
         ),
         arms=(
             Arm("no_run_up", "no run-up (case 1)", "DDPG", "SkillTree/CheetahSlope-v0", 30_000, overrides=SHORT_RUN),
             Arm("run_up", "run-up (case 2)", "DDPG", "SkillTree/CheetahSlopeRunUp-v0", 30_000, overrides=SHORT_RUN),
         ),
-        metrics=("return", "section_return", "section_steps"),
+        metrics=("return", "section_reward_per_step", "section_return", "obstacles_cleared"),
     )
 
 
@@ -178,6 +203,7 @@ def _steps() -> Experiment:
                 env_kwargs=TRAIN_KWARGS,
                 overrides=SHORT_RUN,
                 seeds=(0,),
+                budget_of="tree",
             ),
         ),
         eval_interval=500,

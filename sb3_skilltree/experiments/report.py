@@ -23,6 +23,7 @@ METRIC_NAMES = {
     "obstacles_cleared": "obstacles cleared",
     "section_return": "return on the obstacle section",
     "section_steps": "steps on the obstacle section",
+    "section_reward_per_step": "reward per step on the obstacle section",
 }
 
 
@@ -36,7 +37,9 @@ def load_results(experiment: Experiment, runs_dir: str | Path) -> dict[str, list
     for arm in experiment.arms:
         folder = Path(runs_dir) / experiment.name / arm.name
         paths = sorted(folder.glob(f"seed*/{RESULT}"), key=lambda p: int(p.parent.name[4:]))
-        results[arm.name] = [json.loads(p.read_text()) for p in paths]
+        runs = [json.loads(p.read_text()) for p in paths]
+        # Only runs of this budget: a folder may also hold seeds run earlier with another --steps.
+        results[arm.name] = [r for r in runs if r["steps"] == arm.steps]
     return results
 
 
@@ -74,6 +77,8 @@ def _budget(runs: list[dict[str, Any]]) -> str:
 
 
 def _cell(values: list[float] | np.ndarray, digits: int) -> str:
+    if np.asarray(values).shape[0] < 2:  # one run per task: no interval to give
+        return f"{float(np.mean(values)):.{digits}f} (n=1, no CI)"
     point, low, high = aggregate(values)
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
@@ -192,7 +197,8 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
         f"Paper: {experiment.paper_claim}",
         "",
         f"Final evaluation: {experiment.final_episodes} deterministic episodes per run on seeded layouts; each cell is the "
-        "interquartile mean over seeds of the per-run mean, with a 95 % stratified bootstrap interval (2000 resamples).",
+        "interquartile mean over seeds of the per-run mean, with a 95 % stratified bootstrap interval (2000 resamples). "
+        "With 2-3 seeds the IQM is the mean and the interval spans little more than the seeds' range; read it as such.",
         "",
         summary_table(experiment, results),
     ]

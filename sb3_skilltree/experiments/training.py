@@ -1,0 +1,283 @@
+"""One run of an experiment arm: its env, model factory, evaluations and the callbacks that record them."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import inspect
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from tqdm.auto import tqdm
+
+from sb3_skilltree.evaluation import EpisodeStats, rollout
+from sb3_skilltree.experiments.configs import PRETRAINED, Arm
+from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
+from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
+from sb3_skilltree.options.skill_io import algorithm_class
+from sb3_skilltree.tree.train import LowLevelStepCounter
+
+ZOO = Path(__file__).resolve().parents[2] / "zoo_hyperparams"
+EVAL_SEED = 10_000
+EVAL_FIELDS = (
+    "timesteps",
+    "low_level_steps",
+    "episode",
+    "return",
+    "obstacles_cleared",
+    "success",
+    "flipped",
+    "section_return",
+    "section_steps",
+    "section_reward_per_step",
+    "length",
+)
+
+
+def arm_setup(
+    arm: Arm, n_actions: int | None, hyperparams_dir: str | Path | None = None
+) -> tuple[type[BaseAlgorithm], str, dict[str, Any]]:
+    """The arm's algorithm class, policy alias and constructor kwargs (zoo file entry, then the overrides).
+
+    :param arm: the arm
+    :param n_actions: action dimension (for ``noise_type``); None for a meta-controller
+    :param hyperparams_dir: folder of the zoo files (default :data:`ZOO`)
+    :raises HyperparameterError: a zoo key or override the algorithm does not accept, naming file, key and allowed keys
+    """
+    algorithm = algorithm_class(arm.algorithm)
+    path = Path(hyperparams_dir or ZOO) / f"{arm.algorithm.lower()}.yml"
+    if not path.is_file():
+        raise ValueError(f"arm {arm.name!r}: no hyperparameter file {path}")
+    kwargs, zoo = algorithm_kwargs(algorithm, arm.course, path, n_actions=n_actions)
+    accepted = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model"}
+    for key in arm.overrides:
+        if key not in accepted:
+            raise HyperparameterError(
+                f"arm {arm.name!r}: {arm.algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}"
+            )
+    # Copies: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and arms may share override dicts.
+    return algorithm, str(zoo.get("policy", "MlpPolicy")), {**kwargs, **copy.deepcopy(arm.overrides)}
+
+
+def course_section(env: gym.Env) -> tuple[float, float] | None:
+    """The obstacle section of a course: from the first obstacle's near end to the last one's far end (a slope's
+    ramp, a box's top, the steps); None on flat ground.
+
+    :param env: a course env
+    """
+    obstacles = getattr(env.unwrapped, "obstacles", ())
+    return (min(o.x for o in obstacles), max(o.end for o in obstacles)) if obstacles else None
+
+
+def _count_lines(path: Path) -> int:
+    if not path.is_file():
+        return 0
+    with open(path) as file:
+        return sum(1 for _ in file)
+
+
+def _keep_lines(path: Path, count: int) -> None:
+    """Cut a text file back to its first ``count`` lines (atomically)."""
+    if not path.is_file():
+        return
+    with open(path) as file:
+        lines = file.readlines()[:count]
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text("".join(lines))
+    os.replace(temporary, path)
+
+
+class RunContext:
+    """The pieces of one run: train env (with its step counter), the model factory and the evaluator.
+
+    :param arm: the arm
+    :param seed: the run's seed
+    :param directory: the run's folder
+    :param resume_state: the checkpoint's ``extra`` state when resuming (``monitor_lines`` cuts ``monitor.csv``
+        back to the episodes the checkpoint knows), None for a fresh run
+    :param hyperparams_dir: folder of the zoo files
+    """
+
+    def __init__(
+        self, arm: Arm, seed: int, directory: Path, resume_state: dict[str, Any] | None, hyperparams_dir: str | None = None
+    ) -> None:
+        self.arm, self.seed = arm, seed
+        self.counter = LowLevelStepCounter(gym.make(arm.course, **arm.env_kwargs))
+        self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
+        self.section = course_section(self.eval_env)
+        self.options: OptionsWrapper | None = None
+        if arm.is_meta:
+            self.algorithm, self.policy, self.kwargs = arm_setup(arm, None, hyperparams_dir)
+            gamma = float(self.kwargs.get("gamma", 0.99))
+            skills = [load_skill(PRETRAINED / f"{name}.skill.pt") for name in arm.skills]
+            self.options = OptionsWrapper(self.counter, skills, option_steps=arm.option_steps, gamma=gamma)
+            self.kwargs.update(gamma=gamma, replay_buffer_class=SMDPReplayBuffer, replay_buffer_kwargs={"gamma": gamma})
+            train_env: gym.Env = self.options
+        else:
+            n_actions = int(np.prod(self.counter.action_space.shape))  # type: ignore[arg-type]
+            self.algorithm, self.policy, self.kwargs = arm_setup(arm, n_actions, hyperparams_dir)
+            train_env = self.counter
+        # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
+        # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
+        self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps)
+        self.monitor_path = directory / "monitor.csv"
+        if resume_state is not None:
+            # Episodes logged after the checkpoint happen again after the resume: drop them.
+            _keep_lines(self.monitor_path, int(resume_state.get("monitor_lines", 0)))
+        self.env = Monitor(
+            train_env,
+            str(self.monitor_path),
+            info_keywords=("obstacles_cleared", "is_success", "flipped"),
+            override_existing=resume_state is None,
+        )
+
+    def monitor_lines(self) -> int:
+        """Lines written to ``monitor.csv`` so far (saved with each checkpoint)."""
+        return _count_lines(self.monitor_path)
+
+    def make_model(self) -> BaseAlgorithm:
+        """A fresh model on the run's env."""
+        return self.algorithm(self.policy, self.env, seed=self.seed, verbose=0, device="cpu", **self.kwargs)
+
+    def evaluate(self, model: BaseAlgorithm, episodes: int) -> list[EpisodeStats]:
+        """Deterministic episodes on the evaluation course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).
+
+        :param model: the model being trained (a meta-controller is evaluated as the whole tree, low level)
+        :param episodes: number of episodes
+        """
+        start, end = self.section if self.section is not None else (None, None)
+        if self.options is None:
+
+            def predict(obs: np.ndarray) -> np.ndarray:
+                return model.predict(obs, deterministic=True)[0]
+
+            return [
+                rollout(self.eval_env, predict, EVAL_SEED + i, section_start=start, section_end=end) for i in range(episodes)
+            ]
+        # A Skill freezes what it wraps: give it a copy of the policy, the model keeps training.
+        tree = Skill.from_options(copy.deepcopy(model.policy), self.options, "tree", max_steps=1_000_000)
+        stats = []
+        for i in range(episodes):
+            tree.reset()
+            predict_tree = lambda obs: tree.predict(obs, deterministic=True)[0]  # noqa: E731
+            stats.append(rollout(self.eval_env, predict_tree, EVAL_SEED + i, section_start=start, section_end=end))
+        return stats
+
+
+def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_steps: int) -> list[dict[str, Any]]:
+    """One CSV row per episode.
+
+    :param stats: the episodes
+    :param timesteps: the model's training steps when they were run
+    :param low_level_steps: the run's low-level steps then
+    """
+    return [
+        {
+            "timesteps": timesteps,
+            "low_level_steps": low_level_steps,
+            "episode": i,
+            "return": s.episode_return,
+            "obstacles_cleared": s.obstacles_cleared,
+            "success": float(s.success),
+            "flipped": float(s.flipped),
+            "section_return": s.section_return,
+            "section_steps": s.section_steps,
+            # 0 when the episode never reached the section (documented in docs/results.md)
+            "section_reward_per_step": s.section_return / s.section_steps if s.section_steps else 0.0,
+            "length": s.length,
+        }
+        for i, s in enumerate(stats)
+    ]
+
+
+def write_rows(path: Path, rows: Sequence[dict[str, Any]], mode: str = "a") -> None:
+    """Append (or, with ``mode="w"``, write) evaluation rows to a CSV with the :data:`EVAL_FIELDS` header.
+
+    :param path: the CSV file
+    :param rows: the rows
+    :param mode: ``"a"`` or ``"w"``
+    """
+    new = mode == "w" or not path.is_file()
+    with open(path, mode, newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=EVAL_FIELDS)
+        if new:
+            writer.writeheader()
+        writer.writerows(rows)
+
+
+def truncate_evaluations(path: Path, after: int) -> None:
+    """Drop evaluation rows written after the checkpoint a run resumes from (they will be measured again), and any
+    row a kill left half-written; the file is replaced atomically.
+
+    :param path: the CSV file
+    :param after: the checkpoint's training step
+    """
+    if not path.is_file():
+        return
+    with open(path, newline="") as file:
+        rows = [
+            row
+            for row in csv.DictReader(file)
+            if all(row.get(key) not in (None, "") for key in EVAL_FIELDS) and int(row["timesteps"]) <= after
+        ]
+    temporary = path.with_name(path.name + ".tmp")
+    write_rows(temporary, rows, mode="w")
+    os.replace(temporary, path)
+
+
+class EvaluationCallback(BaseCallback):
+    """Evaluate every ``interval`` training steps and append the episodes to ``evaluations.csv``.
+
+    :param context: the run
+    :param interval: training steps (meta-steps for a meta-controller) between evaluations
+    :param episodes: episodes per evaluation
+    :param path: the CSV file
+    """
+
+    def __init__(self, context: RunContext, interval: int, episodes: int, path: Path) -> None:
+        super().__init__()
+        self.context, self.interval, self.episodes, self.path = context, interval, episodes, path
+        self.next_eval = interval
+
+    def _on_training_start(self) -> None:
+        self.next_eval = (self.num_timesteps // self.interval + 1) * self.interval
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_eval:
+            stats = self.context.evaluate(self.model, self.episodes)
+            write_rows(self.path, evaluation_rows(stats, self.num_timesteps, self.context.counter.steps))
+            self.next_eval += self.interval
+        return True
+
+
+class ProgressCallback(BaseCallback):
+    """One tqdm bar per run (``position`` keeps parallel runs' bars on their own lines).
+
+    :param description: the bar's label
+    :param total: training steps of the run
+    :param position: line of the bar
+    """
+
+    def __init__(self, description: str, total: int, position: int) -> None:
+        super().__init__()
+        self.description, self.total, self.position = description, total, position
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(
+            total=self.total, initial=self.num_timesteps, desc=self.description, position=self.position, leave=True
+        )
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.num_timesteps - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
