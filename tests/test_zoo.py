@@ -1,3 +1,4 @@
+import signal
 import sys
 
 import pytest
@@ -26,6 +27,7 @@ def test_zoo_trains_naf_on_a_course(tmp_path, monkeypatch):
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("requests")
     monkeypatch.setattr(sys, "argv", sys.argv[:1])
+    sigterm_handler = signal.getsignal(signal.SIGTERM)
     code = zoo.main(
         ["train", "--algo", "naf", "--env", "SkillTree/CheetahBox-v0", "-n", "200", "-f", str(tmp_path), "--seed", "3",
          "--eval-freq", "-1", "--verbose", "0"]
@@ -38,3 +40,9 @@ def test_zoo_trains_naf_on_a_course(tmp_path, monkeypatch):
     from rl_zoo3 import hyperparams_opt
 
     assert hyperparams_opt.HYPERPARAMS_SAMPLER["naf"] is hyperparams_opt.HYPERPARAMS_SAMPLER["td3"]
+    # What train() swaps in for the call is put back: rl-zoo3's ExperimentManager, the SIGTERM handler.
+    import rl_zoo3.exp_manager
+    import rl_zoo3.train
+
+    assert rl_zoo3.train.ExperimentManager is rl_zoo3.exp_manager.ExperimentManager
+    assert signal.getsignal(signal.SIGTERM) is sigterm_handler
