@@ -76,7 +76,8 @@ class Experiment:
     :param paper_claim: what the paper reported (for the side-by-side in the report)
     :param arms: the agents compared
     :param seeds: default seeds
-    :param eval_interval: training steps (meta-steps for meta arms) between evaluations
+    :param eval_interval: low-level env steps between evaluations (a meta arm: every ``eval_interval // option_steps``
+        meta-steps)
     :param eval_episodes: episodes per evaluation during training
     :param final_episodes: episodes of the final evaluation (the table)
     :param metrics: evaluation metrics shown in the report (keys of the evaluation rows)
