@@ -46,7 +46,7 @@ def read_rows(path):
 
 def test_every_experiment_passes_its_own_checks(tmp_path):
     for experiment in EXPERIMENTS.values():
-        check_experiment(experiment, list(experiment.seeds), tmp_path)
+        check_experiment(experiment, None, tmp_path)
 
 
 def test_the_paper_experiments_are_all_there():
@@ -157,6 +157,19 @@ def test_arm_seeds_and_longest_runs_first(tmp_path):
     assert not (tmp_path / "tiny" / "long" / "seed0").exists()
     created = sorted((tmp_path / "tiny").glob("*/seed*/result.json"), key=lambda p: p.stat().st_mtime_ns)
     assert created[0].parent.parent.name == "long"  # the 400-step run went first
+
+
+def test_explicit_seeds_apply_to_every_arm():
+    from sb3_skilltree.experiments.runner import arm_seeds
+
+    steps = get_experiment("steps")
+    assert arm_seeds(steps, steps.arm("ddpg_equal"), None) == [0]  # its own default: one long seed
+    assert arm_seeds(steps, steps.arm("tree"), None) == [0, 1, 2]
+    assert arm_seeds(steps, steps.arm("ddpg_equal"), [1, 2]) == [1, 2]
+    # Its budget is the tree's: meta-steps x option_steps plus the skills' training steps.
+    tree = steps.arm("tree")
+    assert steps.arm("ddpg_equal").steps == tree.steps * tree.option_steps + 140_000
+    assert steps.with_steps(10_000).arm("ddpg_equal").steps == 150_000
 
 
 def test_repeated_seeds_or_arms_are_refused(tmp_path):

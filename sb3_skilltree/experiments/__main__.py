@@ -27,7 +27,7 @@ from sb3_skilltree.hyperparams import HyperparameterError
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sb3_skilltree.experiments", description=__doc__.split("\n\n")[0])
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}, or 'list'")
-    parser.add_argument("--seeds", type=int, nargs="+", help="seeds (default: the experiment's)")
+    parser.add_argument("--seeds", type=int, nargs="+", help="seeds of every arm (default: each arm's defaults, see 'list')")
     parser.add_argument("--arms", nargs="+", help="run only these arms (default: all)")
     parser.add_argument(
         "--steps", type=int, help="set every arm's budget to this many low-level steps (meta arms: steps // option_steps)"
@@ -66,7 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if args.checkpoint_freq < 1:
             raise ValueError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
-        seeds = args.seeds if args.seeds is not None else list(experiment.seeds)
+        seeds = args.seeds
         check_experiment(experiment, seeds, args.runs_dir)
     except (ValueError, HyperparameterError) as error:
         print(f"error: {error}", file=sys.stderr)

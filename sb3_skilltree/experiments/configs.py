@@ -42,7 +42,8 @@ class Arm:
     :param skills: names of shipped skills (``sb3_skilltree/pretrained/<name>.skill.pt``) a meta-controller picks from
     :param option_steps: low-level steps per meta-step (meta-controllers)
     :param group: what the arm is an instance of, for aggregation across arms (e.g. the algorithm over reward modes)
-    :param seeds: seeds of this arm when they differ from the experiment's (e.g. one seed of a very long run)
+    :param seeds: default seeds of this arm when they differ from the experiment's (e.g. one seed of a very long
+        run); an explicit ``--seeds`` applies to every arm
     :param budget_of: name of a meta-controller arm whose whole budget this flat arm gets: that arm's low-level
         steps plus its skills' training steps (kept when :meth:`Experiment.with_steps` changes the budgets)
     """

@@ -52,15 +52,16 @@ def run_dir(runs_dir: str | Path, experiment: Experiment, arm: Arm, seed: int) -
     return Path(runs_dir) / experiment.name / arm.name / f"seed{seed}"
 
 
-def arm_seeds(arm: Arm, seeds: Sequence[int]) -> list[int]:
-    """The seeds an arm runs: its own when it has them (and they are among ``seeds``), else ``seeds``.
+def arm_seeds(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None) -> list[int]:
+    """The seeds an arm runs: ``seeds`` when given, else the arm's own default seeds, else the experiment's.
 
+    :param experiment: the experiment
     :param arm: the arm
-    :param seeds: the seeds asked for
+    :param seeds: the seeds asked for explicitly (None: the defaults)
     """
-    if arm.seeds is None:
+    if seeds is not None:
         return list(seeds)
-    return [s for s in arm.seeds if s in seeds]
+    return list(arm.seeds if arm.seeds is not None else experiment.seeds)
 
 
 def _check_numbers(experiment: Experiment) -> None:
@@ -92,20 +93,21 @@ def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str
         )
 
 
-def check_experiment(experiment: Experiment, seeds: Sequence[int], runs_dir: str | Path) -> None:
+def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_dir: str | Path) -> None:
     """Every check that can fail, before any training starts.
 
     :param experiment: the experiment (with the arms to run)
-    :param seeds: the seeds to run
+    :param seeds: the seeds to run (None: each arm's defaults)
     :param runs_dir: root of all runs
     :raises ValueError: no seeds or repeated ones, repeated arms, an unregistered course, an unknown algorithm, bad
         env kwargs, a missing skill file, or a finished or interrupted run with a different budget
     :raises HyperparameterError: a bad zoo entry or override (naming the file, key and allowed keys)
     """
-    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
-        raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {list(seeds)}")
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must not repeat (two processes would share a run folder), got {list(seeds)}")
+    for asked in [seeds] if seeds is not None else [experiment.seeds, *(a.seeds for a in experiment.arms if a.seeds)]:
+        if not asked or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in asked):
+            raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {list(asked or [])}")
+        if len(set(asked)) != len(asked):
+            raise ValueError(f"seeds must not repeat (two processes would share a run folder), got {list(asked)}")
     _check_numbers(experiment)
     for arm in experiment.arms:
         where = f"experiment {experiment.name!r}, arm {arm.name!r}"
@@ -132,7 +134,7 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int], runs_dir: str
         for name in arm.skills:
             if not (PRETRAINED / f"{name}.skill.pt").is_file():
                 raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
-        for seed in arm_seeds(arm, seeds):
+        for seed in arm_seeds(experiment, arm, seeds):
             _check_run_folder(experiment, arm, seed, runs_dir)
 
 
@@ -240,7 +242,7 @@ def run_experiment(
     """Run every (arm, seed) of ``experiment``, ``workers`` processes at a time (default: one per core).
 
     :param experiment: the experiment (its arms; see :meth:`Experiment.with_steps` for other budgets)
-    :param seeds: seeds (default: the experiment's; an arm with its own ``seeds`` runs those among them)
+    :param seeds: seeds of every arm (default: each arm's own ``seeds``, else the experiment's)
     :param runs_dir: root of all runs
     :param workers: parallel processes; 1 runs in this process
     :param checkpoint_freq: low-level steps between checkpoints
@@ -249,9 +251,8 @@ def run_experiment(
     :return: the results of every run
     :raises KeyboardInterrupt: on Ctrl-C or SIGTERM, once every running run has written its checkpoint
     """
-    seeds = list(experiment.seeds if seeds is None else seeds)
     check_experiment(experiment, seeds, runs_dir)
-    jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(arm, seeds)]
+    jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(experiment, arm, seeds)]
     todo = [(a, s) for a, s in jobs if not (run_dir(runs_dir, experiment, a, s) / RESULT).is_file()]
     # Longest runs first, so no core idles at the end while one long run finishes alone.
     todo.sort(key=lambda job: -job[0].steps * (job[0].option_steps if job[0].is_meta else 1))
