@@ -152,6 +152,7 @@ def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     metrics = experiment.metrics
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.6), squeeze=False)
@@ -169,6 +170,7 @@ def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str,
             (line,) = axis.plot(xs, stats[:, 0], label=arm.label)
             axis.fill_between(xs, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
     for axis, metric in zip(axes[0], metrics, strict=True):
+        axis.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda value, _: f"{value / 1000:g}k"))
         axis.set_xlabel("low-level env steps (this run's own)")
         axis.set_ylabel(f"{METRIC_NAMES.get(metric, metric)} (IQM over seeds)")
         axis.grid(alpha=0.3)
