@@ -23,7 +23,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_skilltree.evaluation import EpisodeStats, Predict, evaluate, format_summary_table, rollout, summarize
 from sb3_skilltree.hyperparams import algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, read_skill_metadata
+from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, read_low_level_steps
 from sb3_skilltree.tree.train import LowLevelStepCounter
 
 COURSE = "SkillTree/CheetahSteps-v0"
@@ -34,11 +34,6 @@ SKILLS = ("walk", "jump")
 #: meta-controller trains with them too. Evaluation uses the registered course as it is.
 TRAIN_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
 BASELINES = {"flat DDPG, equal budget": "flat_ddpg_steps", "flat DDPG, meta budget only": "flat_ddpg_steps_meta_budget"}
-
-
-def _low_level_budget(path: Path) -> int:
-    """Low-level training steps recorded in a skill file's metadata (0 when it records none)."""
-    return int(read_skill_metadata(path)["skill"]["metadata"].get("low_level_steps", 0))
 
 
 def _load(name: str, pretrained: Path) -> Skill:
@@ -168,7 +163,7 @@ def run_demo(
     model, options, meta_low_level = train_meta_controller(skills, meta_steps, option_steps, seed, progress_bar)
     train_seconds = time.time() - start
     tree = Skill.from_options(model, options, "steps_tree", max_steps=1000)
-    skill_budget = sum(_low_level_budget(pretrained / f"{name}.skill.pt") for name in SKILLS)
+    skill_budget = sum(read_low_level_steps(pretrained / f"{name}.skill.pt") for name in SKILLS)
 
     eval_env = gym.make(COURSE)
     rows = {f"skill tree (DQN over {', '.join(SKILLS)})": summarize(evaluate_tree(tree, episodes, 10_000))}
@@ -178,7 +173,7 @@ def run_demo(
         if path.is_file():
             baseline = load_skill(path)
             rows[label] = summarize(evaluate(eval_env, _predictor(baseline), episodes, 10_000))
-            budgets[label] = {"low_level_steps": _low_level_budget(path)}
+            budgets[label] = {"low_level_steps": read_low_level_steps(path)}
     for skill in skills:
         rows[f"{skill.name} skill alone"] = summarize(evaluate(eval_env, _predictor(skill), episodes, 10_000))
     table = format_summary_table(rows, episodes)

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_skilltree.envs import COURSE_IDS
-from sb3_skilltree.options import read_skill_metadata
+from sb3_skilltree.options import read_low_level_steps
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
 
@@ -125,11 +125,7 @@ def skill_training_steps(arm: Arm) -> int:
 
     :param arm: the arm
     """
-    total = 0
-    for name in arm.skills:
-        metadata = read_skill_metadata(PRETRAINED / f"{name}.skill.pt")["skill"]["metadata"]
-        total += int(metadata.get("low_level_steps", 0))
-    return total
+    return sum(read_low_level_steps(PRETRAINED / f"{name}.skill.pt") for name in arm.skills)
 
 
 def _walk() -> Experiment:

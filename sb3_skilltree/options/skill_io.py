@@ -318,6 +318,14 @@ def read_skill_metadata(path: str | Path) -> dict[str, Any]:
     return json.loads(_read_payload(Path(path))["metadata"])
 
 
+def read_low_level_steps(path: str | Path) -> int:
+    """
+    :param path: Skill file
+    :return: The low-level training steps recorded in its metadata (0 when it records none)
+    """
+    return int(read_skill_metadata(path)["skill"]["metadata"].get("low_level_steps", 0))
+
+
 def _build(
     node: Mapping[str, Any],
     tensors: Mapping[str, th.Tensor],
