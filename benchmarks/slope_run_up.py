@@ -18,7 +18,7 @@ import numpy as np
 import torch as th
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
-from sb3_skilltree.evaluation import bootstrap_ci, rollout
+from sb3_skilltree.evaluation import bootstrap_ci, evaluate
 from sb3_skilltree.experiments.training import course_section
 from sb3_skilltree.options import load_skill
 
@@ -38,19 +38,15 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for course in COURSES:
         env = gym.make(course)
-        start, end = course_section(env)  # type: ignore[misc]
-        stats = []
-        for i in range(args.episodes):
-            skill.reset()
-            stats.append(rollout(env, lambda obs: skill.predict(obs)[0], args.seed + i, section_start=start, section_end=end))
+        stats = evaluate(env, lambda obs: skill.predict(obs)[0], args.episodes, args.seed, skill.reset, course_section(env))
         columns = [
             [s.episode_return for s in stats],
-            [s.section_return / s.section_steps if s.section_steps else 0.0 for s in stats],
+            [s.section_reward_per_step for s in stats],
             [s.section_return for s in stats],
             [float(s.section_steps) for s in stats],
             [float(s.obstacles_cleared) for s in stats],
         ]
-        cells = [f"{np.mean(c):.2f} [{bootstrap_ci(c)[0]:.2f}, {bootstrap_ci(c)[1]:.2f}]" for c in columns]
+        cells = [f"{np.mean(c):.2f} [{low:.2f}, {high:.2f}]" for c in columns for low, high in [bootstrap_ci(c)]]
         print(f"| {course} | " + " | ".join(cells) + " |")
 
 

@@ -71,12 +71,7 @@ def _predictor(skill: Skill) -> Predict:
 
 def evaluate_tree(tree: Skill, episodes: int, seed: int) -> list[EpisodeStats]:
     """The whole tree as one low-level controller on the raw course (same footing as a flat agent)."""
-    env = gym.make(COURSE)
-    stats = []
-    for episode in range(episodes):
-        tree.reset()
-        stats.append(rollout(env, _predictor(tree), seed + episode))
-    return stats
+    return evaluate(gym.make(COURSE), _predictor(tree), episodes, seed, on_episode_start=tree.reset)
 
 
 def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:

@@ -42,6 +42,11 @@ class EpisodeStats:
     x_positions: list[float] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
 
+    @property
+    def section_reward_per_step(self) -> float:
+        """Mean reward per step on the section (0 when the episode never reached it)."""
+        return self.section_return / self.section_steps if self.section_steps else 0.0
+
 
 def rollout(
     env: gym.Env,
@@ -99,17 +104,32 @@ def rollout(
     )
 
 
-def evaluate(env: gym.Env, predict: Predict, episodes: int, seed: int = 10_000) -> list[EpisodeStats]:
+def evaluate(
+    env: gym.Env,
+    predict: Predict,
+    episodes: int,
+    seed: int = 10_000,
+    on_episode_start: Callable[[], None] | None = None,
+    section: tuple[float, float] | None = None,
+) -> list[EpisodeStats]:
     """``episodes`` rollouts on seeds ``seed, seed + 1, ...`` (the same layouts for every controller).
 
     :param env: a course env
     :param predict: observation -> action
     :param episodes: number of episodes, >= 1
     :param seed: first reset seed
+    :param on_episode_start: called before each episode (e.g. ``skill.reset`` for a tree)
+    :param section: ``(section_start, section_end)`` for :func:`rollout`'s section return
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    return [rollout(env, predict, seed + i) for i in range(episodes)]
+    start, end = section if section is not None else (None, None)
+    stats = []
+    for i in range(episodes):
+        if on_episode_start is not None:
+            on_episode_start()
+        stats.append(rollout(env, predict, seed + i, section_start=start, section_end=end))
+    return stats
 
 
 def bootstrap_ci(

@@ -23,6 +23,21 @@ def test_evaluate_uses_consecutive_seeds():
         evaluate(env, lambda obs: np.zeros(6), episodes=0)
 
 
+def test_evaluate_resets_each_episode_and_measures_the_section():
+    env = gym.make("SkillTree/CheetahWalk-v0", max_episode_steps=20)
+    resets: list[int] = []
+    stats = evaluate(env, lambda obs: np.zeros(6, dtype=np.float32), 3, on_episode_start=lambda: resets.append(1))
+    assert len(resets) == 3
+    # A section covering every x the torso can reach: the section is the whole episode.
+    whole = evaluate(env, lambda obs: np.zeros(6, dtype=np.float32), 3, section=(-100.0, 100.0))
+    for a, b in zip(stats, whole, strict=True):
+        assert b.section_steps == 20 and b.section_return == pytest.approx(a.episode_return)
+        assert b.section_reward_per_step == pytest.approx(a.episode_return / 20)
+    # A section ahead of the cheetah: never reached, so 0 steps and 0 reward per step.
+    far = evaluate(env, lambda obs: np.zeros(6, dtype=np.float32), 1, section=(50.0, 60.0))[0]
+    assert far.section_steps == 0 and far.section_reward_per_step == 0.0
+
+
 def test_bootstrap_ci_brackets_the_mean():
     values = np.random.default_rng(0).normal(3.0, 1.0, size=200)
     low, high = bootstrap_ci(values)

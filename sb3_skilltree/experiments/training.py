@@ -17,7 +17,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
-from sb3_skilltree.evaluation import EpisodeStats, rollout
+from sb3_skilltree.evaluation import EpisodeStats, evaluate
 from sb3_skilltree.experiments.configs import PRETRAINED, Arm
 from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
@@ -152,23 +152,18 @@ class RunContext:
         :param model: the model being trained (a meta-controller is evaluated as the whole tree, low level)
         :param episodes: number of episodes
         """
-        start, end = self.section if self.section is not None else (None, None)
         if self.options is None:
+            actor: BaseAlgorithm | Skill = model
+            reset = None
+        else:
+            # A Skill freezes what it wraps: give it a copy of the policy, the model keeps training.
+            actor = Skill.from_options(copy.deepcopy(model.policy), self.options, "tree", max_steps=1_000_000)
+            reset = actor.reset
 
-            def predict(obs: np.ndarray) -> np.ndarray:
-                return model.predict(obs, deterministic=True)[0]
+        def predict(obs: np.ndarray) -> np.ndarray:
+            return actor.predict(obs, deterministic=True)[0]
 
-            return [
-                rollout(self.eval_env, predict, EVAL_SEED + i, section_start=start, section_end=end) for i in range(episodes)
-            ]
-        # A Skill freezes what it wraps: give it a copy of the policy, the model keeps training.
-        tree = Skill.from_options(copy.deepcopy(model.policy), self.options, "tree", max_steps=1_000_000)
-        stats = []
-        for i in range(episodes):
-            tree.reset()
-            predict_tree = lambda obs: tree.predict(obs, deterministic=True)[0]  # noqa: E731
-            stats.append(rollout(self.eval_env, predict_tree, EVAL_SEED + i, section_start=start, section_end=end))
-        return stats
+        return evaluate(self.eval_env, predict, episodes, EVAL_SEED, on_episode_start=reset, section=self.section)
 
 
 def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_steps: int) -> list[dict[str, Any]]:
@@ -189,8 +184,7 @@ def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_ste
             "flipped": float(s.flipped),
             "section_return": s.section_return,
             "section_steps": s.section_steps,
-            # 0 when the episode never reached the section (documented in docs/results.md)
-            "section_reward_per_step": s.section_return / s.section_steps if s.section_steps else 0.0,
+            "section_reward_per_step": s.section_reward_per_step,
             "length": s.length,
         }
         for i, s in enumerate(stats)
