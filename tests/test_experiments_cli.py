@@ -17,6 +17,7 @@ def test_list(capsys):
         (["walk", "--arms", "ppo"], "experiment 'walk' has no arm 'ppo'"),
         (["walk", "--steps", "0"], "--steps must be >= 1"),
         (["walk", "--workers", "0"], "--workers must be >= 1"),
+        (["walk", "--checkpoint-freq", "0"], "--checkpoint-freq must be >= 1"),
         (["walk", "--seeds", "-1"], "seeds must be a non-empty list of non-negative ints"),
     ],
 )
