@@ -182,3 +182,22 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[16, -1])
     with pytest.raises(ValueError, match="max_log_diag"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), max_log_diag=0.0)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="n_critics"):
+            NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]
+
+
+def test_twin_networks_are_independent_and_one_network_keeps_its_state_dict_keys() -> None:
+    obs_space, action_space = spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,))
+    single = NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), net_arch=[8])
+    assert all(key.startswith(("naf_net.", "naf_net_target.")) for key in single.state_dict())
+    twin = NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), net_arch=[8], n_critics=3)
+    assert len(twin.online_nets()) == len(twin.target_nets()) == 3
+    nets = twin.online_nets()
+    assert not th.equal(nets[0].mu_net.weight, nets[1].mu_net.weight)
+    for online, target in zip(nets, twin.target_nets(), strict=True):
+        assert all(th.equal(a, b) for a, b in zip(online.parameters(), target.parameters(), strict=True))
+        assert not target.training
+    # The optimizer trains every online network, never a target
+    optimised = {id(p) for group in twin.optimizer.param_groups for p in group["params"]}
+    assert optimised == {id(p) for net in nets for p in net.parameters()}

@@ -325,3 +325,39 @@ class ShapeEnv6(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         return np.zeros(17), 0.0, False, False, {}
+
+
+def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polyak() -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], n_critics=2), "tau": 0.5})
+    model.learn(total_timesteps=150)
+    twin, twin_target = model.policy.online_nets()[1], model.policy.target_nets()[1]
+    # Make the twin's target value differ from the first network's, so that the minimum is not trivial
+    with th.no_grad():
+        twin_target.value_net.bias.add_(3.0)
+        model.naf_net_target.value_net.bias.sub_(1.0)
+    targets: list[th.Tensor] = []
+    regression_loss = model._regression_loss
+
+    def spy(q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
+        targets.append(target_q_values)
+        return regression_loss(q_values, target_q_values)
+
+    model._regression_loss = spy  # type: ignore[method-assign]
+    th.manual_seed(123)
+    batch = model.replay_buffer.sample(32)
+    before = [p.clone() for p in twin_target.parameters()]
+    sample = model.replay_buffer.sample
+    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    with th.no_grad():
+        first = model.naf_net_target.value(batch.next_observations)
+        second = twin_target.value(batch.next_observations)
+        expected = batch.rewards + (1 - batch.dones) * model.gamma * th.minimum(first, second)
+    model.train(gradient_steps=1, batch_size=32)
+    model.replay_buffer.sample = sample  # type: ignore[method-assign]
+    assert len(targets) == 2  # one regression per network, on the same target
+    assert th.allclose(targets[0], expected) and th.equal(targets[0], targets[1])
+    assert not th.allclose(first, second)
+    # The twin's target moved towards the online twin by tau
+    with th.no_grad():
+        for old, new, online in zip(before, twin_target.parameters(), twin.parameters(), strict=True):
+            assert th.allclose(new, old + 0.5 * (online - old), atol=1e-6)

@@ -20,6 +20,7 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16]), {}, id="shared"),
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
+    pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
 ]
 
 

@@ -121,7 +121,7 @@ class NAF(OffPolicyAlgorithm):
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
     :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``,
-        ``share_trunk``, ``batch_norm``, ``max_log_diag``, ``activation_fn``, ``optimizer_kwargs``, ...)
+        ``share_trunk``, ``batch_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
@@ -244,11 +244,12 @@ class NAF(OffPolicyAlgorithm):
         super()._setup_model()
         self._create_aliases()
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
-        self.batch_norm_stats = get_parameters_by_name(self.naf_net, ["running_"])
-        self.batch_norm_stats_target = get_parameters_by_name(self.naf_net_target, ["running_"])
-        # Flat parameter lists for the fused Polyak update (one ``_foreach_lerp_`` instead of a Python loop)
-        self._online_params: list[th.Tensor] = list(self.naf_net.parameters())
-        self._target_params: list[th.Tensor] = list(self.naf_net_target.parameters())
+        online, target = self.policy.online_nets(), self.policy.target_nets()
+        self.batch_norm_stats = [stat for net in online for stat in get_parameters_by_name(net, ["running_"])]
+        self.batch_norm_stats_target = [stat for net in target for stat in get_parameters_by_name(net, ["running_"])]
+        # Flat parameter lists (all networks with n_critics > 1) for the fused Polyak update (one ``_foreach_lerp_``)
+        self._online_params: list[th.Tensor] = [param for net in online for param in net.parameters()]
+        self._target_params: list[th.Tensor] = [param for net in target for param in net.parameters()]
 
     def _create_aliases(self) -> None:
         self.naf_net = self.policy.naf_net
@@ -317,12 +318,20 @@ class NAF(OffPolicyAlgorithm):
                 # Target y_i = r_i + gamma * V'(x_{i+1} | theta^Q') (Algorithm 1): V of the target network only,
                 # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x')
                 next_values = self.naf_net_target.value(replay_data.next_observations)
+                # Clipped double-V (n_critics > 1): the smallest target value, against overestimation (TD3's fix)
+                for twin_target in self.policy.target_nets()[1:]:
+                    next_values = th.minimum(next_values, twin_target.value(replay_data.next_observations))
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
 
             # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T
             output = self.naf_net.evaluate(replay_data.observations, replay_data.actions)
             # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version
             loss = self._regression_loss(output.q_values, target_q_values)
+            # Every twin network regresses on the same target
+            for twin in self.policy.online_nets()[1:]:
+                loss = loss + self._regression_loss(
+                    twin.evaluate(replay_data.observations, replay_data.actions).q_values, target_q_values
+                )
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
             if not th.isfinite(loss):

@@ -228,6 +228,10 @@ class NAFPolicy(BasePolicy):
     """
     Policy class for NAF: the online NAF network, its target copy and the optimizer.
 
+    With ``n_critics > 1`` the policy holds that many independent NAF networks (and targets), trained on one
+    shared Bellman target built from the smallest of their target values (clipped double Q-learning, Fujimoto
+    et al. 2018, applied to V'); actions always come from the first network, ``naf_net``.
+
     :param observation_space: Observation space
     :param action_space: Action space (a bounded ``Box``)
     :param lr_schedule: Learning rate schedule (could be constant)
@@ -244,10 +248,13 @@ class NAFPolicy(BasePolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
         (``None``: ``{"fused": True}`` for Adam/AdamW on torch >= 2.4)
+    :param n_critics: Number of independent NAF networks (1: the paper; 2: clipped double-V targets)
     """
 
     naf_net: NAFNetwork
     naf_net_target: NAFNetwork
+    twin_nets: nn.ModuleList
+    twin_nets_target: nn.ModuleList
     action_space: spaces.Box
 
     def __init__(
@@ -265,6 +272,7 @@ class NAFPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 1,
     ):
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"NAF needs a Box action space, got {action_space}")
@@ -274,6 +282,8 @@ class NAFPolicy(BasePolicy):
             raise ValueError(f"`net_arch` must be a list of positive ints (hidden widths), got {net_arch!r}")
         if not max_log_diag > 0:
             raise ValueError(f"`max_log_diag` must be > 0, got {max_log_diag}")
+        if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
+            raise ValueError(f"`n_critics` must be an integer >= 1, got {n_critics!r}")
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW) and _FUSED_ADAM:
             optimizer_kwargs = {"fused": True}
         super().__init__(
@@ -291,6 +301,7 @@ class NAFPolicy(BasePolicy):
         self.share_trunk = share_trunk
         self.batch_norm = batch_norm
         self.max_log_diag = max_log_diag
+        self.n_critics = n_critics
         self.net_args = {
             "observation_space": self.observation_space,
             "action_space": self.action_space,
@@ -305,7 +316,7 @@ class NAFPolicy(BasePolicy):
 
     def _build(self, lr_schedule: Schedule) -> None:
         """
-        Create the network, its target copy and the optimizer.
+        Create the networks, their target copies and the optimizer.
 
         :param lr_schedule: Learning rate schedule, lr_schedule(1) is the initial learning rate
         """
@@ -313,13 +324,31 @@ class NAFPolicy(BasePolicy):
         self.naf_net_target = self.make_naf_net()
         self.naf_net_target.load_state_dict(self.naf_net.state_dict())
         self.naf_net_target.set_training_mode(False)
+        # The other networks of clipped double-V (none with n_critics=1, so the state dict keys stay the same)
+        self.twin_nets = nn.ModuleList(self.make_naf_net() for _ in range(self.n_critics - 1))
+        self.twin_nets_target = nn.ModuleList(self.make_naf_net() for _ in range(self.n_critics - 1))
+        self.twin_nets_target.load_state_dict(self.twin_nets.state_dict())
+        for net in self.target_nets():
+            net.set_training_mode(False)
 
         # Setup optimizer with initial learning rate
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.naf_net.parameters(),
+            [param for net in self.online_nets() for param in net.parameters()],
             lr=lr_schedule(1),
             **self.optimizer_kwargs,
         )
+
+    def online_nets(self) -> list[NAFNetwork]:
+        """
+        :return: The trained networks: ``naf_net`` first, then the ``twin_nets``
+        """
+        return [self.naf_net, *self.twin_nets]  # type: ignore[list-item]
+
+    def target_nets(self) -> list[NAFNetwork]:
+        """
+        :return: Their target copies, in the same order
+        """
+        return [self.naf_net_target, *self.twin_nets_target]  # type: ignore[list-item]
 
     def make_naf_net(self) -> NAFNetwork:
         """
@@ -366,6 +395,7 @@ class NAFPolicy(BasePolicy):
                 share_trunk=self.net_args["share_trunk"],
                 batch_norm=self.net_args["batch_norm"],
                 max_log_diag=self.net_args["max_log_diag"],
+                n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,
@@ -382,7 +412,8 @@ class NAFPolicy(BasePolicy):
 
         :param mode: if true, set to training mode, else set to evaluation mode
         """
-        self.naf_net.set_training_mode(mode)
+        for net in self.online_nets():
+            net.set_training_mode(mode)
         self.training = mode
 
 
@@ -406,6 +437,7 @@ class MultiInputPolicy(NAFPolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param n_critics: Number of independent NAF networks (2: clipped double-V targets)
     """
 
     def __init__(
@@ -423,6 +455,7 @@ class MultiInputPolicy(NAFPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 1,
     ):
         super().__init__(
             observation_space,
@@ -438,4 +471,5 @@ class MultiInputPolicy(NAFPolicy):
             normalize_images,
             optimizer_class,
             optimizer_kwargs,
+            n_critics,
         )
