@@ -50,7 +50,7 @@ def test_every_experiment_passes_its_own_checks(tmp_path):
 
 
 def test_the_paper_experiments_are_all_there():
-    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps"}
+    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps", "steps_tall"}
     jump = get_experiment("jump")
     assert {a.env_kwargs["reward_mode"] for a in jump.arms} == {"dense", "box_bonus", "jump", "no_torque", "sparse"}
     assert {a.algorithm for a in jump.arms} == {"DDPG", "NAF"}
@@ -170,6 +170,20 @@ def test_explicit_seeds_apply_to_every_arm():
     tree = steps.arm("tree")
     assert steps.arm("ddpg_equal").steps == tree.steps * tree.option_steps + 140_000
     assert steps.with_steps(10_000).arm("ddpg_equal").steps == 150_000
+
+
+def test_every_equal_budget_arm_gets_its_meta_arms_whole_budget():
+    from sb3_skilltree.experiments.configs import skill_training_steps
+
+    checked = 0
+    for experiment in EXPERIMENTS.values():
+        for arm in experiment.arms:
+            if arm.budget_of is not None:
+                meta = experiment.arm(arm.budget_of)
+                assert arm.steps == meta.steps * meta.option_steps + skill_training_steps(meta), (experiment.name, arm.name)
+                assert arm.eval_kwargs == meta.eval_kwargs and arm.course == meta.course  # judged on the same course
+                checked += 1
+    assert checked == 2
 
 
 def test_repeated_seeds_or_arms_are_refused(tmp_path):

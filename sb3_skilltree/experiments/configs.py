@@ -209,7 +209,56 @@ def _steps() -> Experiment:
     )
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps())}
+#: Steps the shipped walker and the flat baselines have not seen: 0.4-0.6 m, about the cheetah's resting hip height.
+TALL_STEPS: dict[str, Any] = {"step_height_range": [0.4, 0.6]}
+
+
+def _steps_tall() -> Experiment:
+    course = "SkillTree/CheetahSteps-v0"
+    train, evaluation = {**TRAIN_KWARGS, **TALL_STEPS}, dict(TALL_STEPS)
+    return Experiment(
+        name="steps_tall",
+        title="Tall steps (0.4-0.6 m): DQN over the shipped walk/jump skills vs flat DDPG, trained on those steps",
+        paper_claim="Not in the paper: its steps course gives no heights. Here the boxes are as tall as the cheetah's hips.",
+        arms=(
+            Arm(
+                "tree",
+                "DQN over walk, jump",
+                "DQN",
+                course,
+                2000,
+                env_kwargs=train,
+                eval_kwargs=evaluation,
+                skills=("walk", "jump"),
+            ),
+            Arm(
+                "ddpg",
+                "flat DDPG (meta budget)",
+                "DDPG",
+                course,
+                20_000,
+                env_kwargs=train,
+                eval_kwargs=evaluation,
+                overrides=SHORT_RUN,
+            ),
+            Arm(
+                "ddpg_equal",
+                "flat DDPG (equal budget, skills counted)",
+                "DDPG",
+                course,
+                160_000,
+                env_kwargs=train,
+                eval_kwargs=evaluation,
+                overrides=SHORT_RUN,
+                budget_of="tree",
+            ),
+        ),
+        eval_interval=500,
+        metrics=("return", "obstacles_cleared", "success", "flipped"),
+    )
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall())}
 
 
 def get_experiment(name: str) -> Experiment:
