@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sb3_skilltree.experiments.aggregate import aggregate, iqm, mean, median, stratified_bootstrap_ci
+from sb3_skilltree.experiments.aggregate import aggregate, iqm, mean, median, ratio_ci, stratified_bootstrap_ci
 
 
 def test_iqm_drops_the_outer_quartiles():
@@ -64,3 +64,26 @@ def test_interval_brackets_the_estimate_and_shrinks_with_more_runs():
 def test_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         stratified_bootstrap_ci(**kwargs)
+
+
+def test_ratio_of_means_matches_a_direct_resampling_of_each_group():
+    a, b = np.array([1.5, 1.7, 1.2, 2.0]), np.array([0.3, 0.5, 0.4])
+    point, low, high = ratio_ci(a, b, resamples=400, seed=5)
+    assert point == pytest.approx(a.mean() / b.mean())
+    # The same draws written out: group A's runs first, then group B's, each with replacement from its own runs.
+    rng = np.random.default_rng(5)
+    draws_a, draws_b = rng.integers(0, 4, size=(400, 4)), rng.integers(0, 3, size=(400, 3))
+    ratios = a[draws_a].mean(axis=1) / b[draws_b].mean(axis=1)
+    assert (low, high) == pytest.approx(tuple(np.quantile(ratios, [0.025, 0.975], method="inverted_cdf")))
+    assert low <= point <= high
+
+
+def test_ratio_with_zero_denominators_is_infinite_not_nan():
+    point, low, high = ratio_ci([1.0, 2.0], [0.0, 0.0])
+    assert point == low == high == np.inf
+    point, low, high = ratio_ci([1.0, 2.0, 1.5], [0.0, 0.0, 0.3], resamples=500)
+    assert point == pytest.approx(15.0) and np.isfinite(low) and high == np.inf  # some resamples draw only zeros
+    with pytest.raises(ValueError, match="non-negative"):
+        ratio_ci([1.0, -2.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="resamples"):
+        ratio_ci([1.0], [1.0], resamples=0)

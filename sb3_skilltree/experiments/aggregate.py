@@ -102,3 +102,41 @@ def aggregate(
     """
     low, high = stratified_bootstrap_ci(scores, statistic, confidence, resamples, seed)
     return statistic(_as_scores(scores)), low, high
+
+
+def ratio_ci(
+    numerator: np.ndarray | list,
+    denominator: np.ndarray | list,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """Ratio of two groups' mean scores, ``(point, ci_low, ci_high)``, bootstrapping the runs of each group separately.
+
+    For "A clears k times what B clears": both groups' runs are resampled independently (they share no seed
+    pairing), and the interval is the percentile interval of the resampled ratios. A resample whose denominator
+    mean is 0 gives ``inf`` (so is the point estimate when B's mean is 0); scores must be >= 0.
+
+    :param numerator: run scores of group A, shape ``(runs,)``
+    :param denominator: run scores of group B, shape ``(runs,)``
+    :param confidence: coverage in (0, 1)
+    :param resamples: bootstrap resamples, >= 1
+    :param seed: seed of the resampling (same seed, same interval)
+    """
+    a, b = (_as_scores(x)[:, 0] for x in (numerator, denominator))
+    if np.any(a < 0) or np.any(b < 0):
+        raise ValueError("ratio_ci needs non-negative scores (a ratio of means of mixed-sign scores is meaningless)")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    rng = np.random.default_rng(seed)
+    means_a = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
+    means_b = b[rng.integers(0, b.size, size=(resamples, b.size))].mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(means_b > 0, means_a / np.where(means_b > 0, means_b, 1.0), np.inf)
+        point = float(a.mean() / b.mean()) if b.mean() > 0 else float("inf")
+    alpha = (1.0 - confidence) / 2
+    # 'inverted_cdf' picks actual resampled ratios, so infinite ones give an infinite bound instead of NaN
+    low, high = np.quantile(ratios, [alpha, 1.0 - alpha], method="inverted_cdf")
+    return point, float(low), float(high)

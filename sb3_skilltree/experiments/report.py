@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_skilltree.experiments.aggregate import aggregate
+from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
 from sb3_skilltree.experiments.configs import Experiment
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 
@@ -183,6 +183,46 @@ def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str,
     return path
 
 
+#: Metrics whose ratio between two arms means something (non-negative counts and rates).
+RATIO_METRICS = ("obstacles_cleared", "success")
+
+
+def _ratio_cell(numerator: list[float], denominator: list[float]) -> str:
+    point, low, high = ratio_ci(numerator, denominator)
+    if not np.isfinite(point):
+        return "inf (the flat arm scored 0)"
+    return f"{point:.2f}x [{low:.2f}, {high:.2f}]" if np.isfinite(high) else f"{point:.2f}x [{low:.2f}, inf]"
+
+
+def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str | None:
+    """Markdown table: the meta-controller's mean over seeds divided by each flat arm's, with a 95 % bootstrap
+    interval (each arm's seeds resampled on their own, :func:`~sb3_skilltree.experiments.aggregate.ratio_ci`).
+
+    :param experiment: the experiment
+    :param results: :func:`load_results`
+    :return: None unless the experiment has exactly one meta arm, a flat arm and a count or rate metric
+    """
+    metas = [arm for arm in experiment.arms if arm.is_meta]
+    metrics = [m for m in experiment.metrics if m in RATIO_METRICS]
+    if len(metas) != 1 or len(metas) == len(experiment.arms) or not metrics:
+        return None
+    meta = metas[0]
+    header = ["ratio", "seeds"] + [METRIC_NAMES.get(m, m) for m in metrics]
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    for arm in experiment.arms:
+        if arm.is_meta:
+            continue
+        tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
+        seeds = f"{len(tops)} / {len(bottoms)}"
+        if not tops or not bottoms:
+            lines.append(f"| {meta.label} / {arm.label} | {seeds} |" + " - |" * len(metrics))
+            continue
+        cells = [f"{meta.label} / {arm.label}", seeds]
+        cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: bool = True) -> str:
     """Write ``report.md`` (and ``report.png``) for ``experiment`` from whatever runs have finished.
 
@@ -211,6 +251,15 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
             "Aggregated over the arms of each group (the arms are the tasks of the stratified bootstrap):",
             "",
             groups,
+        ]
+    ratios = ratio_table(experiment, results)
+    if ratios is not None:
+        parts += [
+            "",
+            "The meta-controller's mean over seeds divided by each flat arm's (95 % bootstrap interval, each arm's seeds "
+            "resampled separately):",
+            "",
+            ratios,
         ]
     if figure and any(results.values()):
         png = plot_curves(experiment, runs_dir, results, out / "report.png")
