@@ -3,7 +3,8 @@
 # Pendulum-v1: tuned on a 2-core CPU (noise type, NAF-P, shared vs separate heads, batch norm; 2 seeds), then
 # measured on 3 seeds: mean -169.5 at 15k steps (docs/naf.md). HalfCheetah-v5: this setting gave a mean of 431 (seeds 1729, 325, -761)
 # at 100k steps (3 seeds; DDPG 4530, seeds 0 and 1); lr 3e-4 / 1e-4 and separate heads were not better on seed 0.
-# The SkillTree courses share the HalfCheetah block; they have not been run with NAF.
+# policy_kwargs n_critics=2 (clipped double-V) gave 818 (1311, 1865, -721): not significant, two networks per update.
+# The SkillTree courses share the HalfCheetah block (the walk and jump experiments ran NAF with it: docs/results.md).
 
 Pendulum-v1:
   n_timesteps: 15000
