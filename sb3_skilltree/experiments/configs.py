@@ -182,44 +182,21 @@ def _jump() -> Experiment:
     )
 
 
-def _steps() -> Experiment:
+def _steps_comparison(
+    name: str, title: str, paper_claim: str, course_kwargs: dict[str, Any], equal_seeds: tuple[int, ...] | None
+) -> Experiment:
+    """The tree over the shipped walk/jump skills against flat DDPG at its meta budget and at its whole budget.
+
+    :param course_kwargs: ``CheetahSteps-v0`` kwargs for training and evaluation (training adds :data:`TRAIN_KWARGS`)
+    :param equal_seeds: default seeds of the long equal-budget arm (None: the experiment's)
+    """
     course = "SkillTree/CheetahSteps-v0"
+    train, evaluation = {**TRAIN_KWARGS, **course_kwargs}, dict(course_kwargs)
+    flat: dict[str, Any] = {"env_kwargs": train, "eval_kwargs": evaluation, "overrides": SHORT_RUN}
     return Experiment(
-        name="steps",
-        title="Steps: DQN meta-controller over the shipped walk/jump skills vs flat DDPG (Figs 9-10)",
-        paper_claim="The meta-controller beat the flat DDPG baseline by about 20 reward points.",
-        arms=(
-            Arm("tree", "DQN over walk, jump", "DQN", course, 2000, env_kwargs=TRAIN_KWARGS, skills=("walk", "jump")),
-            Arm("ddpg", "flat DDPG (meta budget)", "DDPG", course, 20_000, env_kwargs=TRAIN_KWARGS, overrides=SHORT_RUN),
-            # The tree's ~20k meta-controller steps plus the 140k its shipped skills trained for; one seed (~40 min here).
-            Arm(
-                "ddpg_equal",
-                "flat DDPG (equal budget, skills counted)",
-                "DDPG",
-                course,
-                160_000,
-                env_kwargs=TRAIN_KWARGS,
-                overrides=SHORT_RUN,
-                seeds=(0,),
-                budget_of="tree",
-            ),
-        ),
-        eval_interval=500,
-        metrics=("return", "obstacles_cleared", "success", "flipped"),
-    )
-
-
-#: Steps the shipped walker and the flat baselines have not seen: 0.4-0.6 m, about the cheetah's resting hip height.
-TALL_STEPS: dict[str, Any] = {"step_height_range": [0.4, 0.6]}
-
-
-def _steps_tall() -> Experiment:
-    course = "SkillTree/CheetahSteps-v0"
-    train, evaluation = {**TRAIN_KWARGS, **TALL_STEPS}, dict(TALL_STEPS)
-    return Experiment(
-        name="steps_tall",
-        title="Tall steps (0.4-0.6 m): DQN over the shipped walk/jump skills vs flat DDPG, trained on those steps",
-        paper_claim="Not in the paper: its steps course gives no heights. Here the boxes are as tall as the cheetah's hips.",
+        name=name,
+        title=title,
+        paper_claim=paper_claim,
         arms=(
             Arm(
                 "tree",
@@ -231,30 +208,45 @@ def _steps_tall() -> Experiment:
                 eval_kwargs=evaluation,
                 skills=("walk", "jump"),
             ),
-            Arm(
-                "ddpg",
-                "flat DDPG (meta budget)",
-                "DDPG",
-                course,
-                20_000,
-                env_kwargs=train,
-                eval_kwargs=evaluation,
-                overrides=SHORT_RUN,
-            ),
+            Arm("ddpg", "flat DDPG (meta budget)", "DDPG", course, 20_000, **flat),
+            # The tree's ~20k meta-controller steps plus the 140k its shipped skills trained for (~40-55 min per seed here).
             Arm(
                 "ddpg_equal",
                 "flat DDPG (equal budget, skills counted)",
                 "DDPG",
                 course,
                 160_000,
-                env_kwargs=train,
-                eval_kwargs=evaluation,
-                overrides=SHORT_RUN,
+                seeds=equal_seeds,
                 budget_of="tree",
+                **flat,
             ),
         ),
         eval_interval=500,
         metrics=("return", "obstacles_cleared", "success", "flipped"),
+    )
+
+
+def _steps() -> Experiment:
+    return _steps_comparison(
+        "steps",
+        "Steps: DQN meta-controller over the shipped walk/jump skills vs flat DDPG (Figs 9-10)",
+        "The meta-controller beat the flat DDPG baseline by about 20 reward points.",
+        course_kwargs={},
+        equal_seeds=(0,),
+    )
+
+
+#: Steps the shipped walker and the flat baselines have not seen: 0.4-0.6 m, about the cheetah's resting hip height.
+TALL_STEPS: dict[str, Any] = {"step_height_range": [0.4, 0.6]}
+
+
+def _steps_tall() -> Experiment:
+    return _steps_comparison(
+        "steps_tall",
+        "Tall steps (0.4-0.6 m): DQN over the shipped walk/jump skills vs flat DDPG, trained on those steps",
+        "Not in the paper: its steps course gives no heights. Here the boxes are as tall as the cheetah's hips.",
+        course_kwargs=TALL_STEPS,
+        equal_seeds=None,
     )
 
 
