@@ -29,6 +29,13 @@ def _as_scores(scores: np.ndarray | list) -> np.ndarray:
     return data
 
 
+def _check_bootstrap(confidence: float, resamples: int) -> None:
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+
+
 def iqm(scores: np.ndarray | list) -> float:
     """Interquartile mean of all scores: drop the lowest and highest 25 % (``int(0.25 n)`` each), average the rest.
 
@@ -74,10 +81,7 @@ def stratified_bootstrap_ci(
     :return: ``(low, high)``
     """
     data = _as_scores(scores)
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if resamples < 1:
-        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    _check_bootstrap(confidence, resamples)
     runs, tasks = data.shape
     rng = np.random.default_rng(seed)
     # One index matrix per resample: column j draws `runs` rows of task j with replacement (the stratification).
@@ -126,10 +130,7 @@ def ratio_ci(
     a, b = (_as_scores(x)[:, 0] for x in (numerator, denominator))
     if np.any(a < 0) or np.any(b < 0):
         raise ValueError("ratio_ci needs non-negative scores (a ratio of means of mixed-sign scores is meaningless)")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if resamples < 1:
-        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    _check_bootstrap(confidence, resamples)
     rng = np.random.default_rng(seed)
     means_a = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
     means_b = b[rng.integers(0, b.size, size=(resamples, b.size))].mean(axis=1)
