@@ -323,7 +323,6 @@ class NAFPolicy(BasePolicy):
         self.naf_net = self.make_naf_net()
         self.naf_net_target = self.make_naf_net()
         self.naf_net_target.load_state_dict(self.naf_net.state_dict())
-        self.naf_net_target.set_training_mode(False)
         # The other networks of clipped double-V (none with n_critics=1, so the state dict keys stay the same)
         self.twin_nets = nn.ModuleList(self.make_naf_net() for _ in range(self.n_critics - 1))
         self.twin_nets_target = nn.ModuleList(self.make_naf_net() for _ in range(self.n_critics - 1))
