@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduce the shipped skills and baselines in sb3_skilltree/pretrained/ (2-core CPU: ~1.5 h with both
-# chains running side by side). Every run is seeded; each writes runs/<name>/evaluation.json.
+# chains running side by side, then ~20 min for the small pair). Every run is seeded; each writes runs/<name>/evaluation.json.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -16,6 +16,14 @@ walk_then_jump() {
     --init-from runs/walk_ddpg_s0/model.zip --learning-starts 1000 --steps 60000 --seed 0 --out runs/jump_ddpg_s0
 }
 
+small_walk_then_jump() {
+  # The same recipe at half the training (walk 40k, jump 20k): the skills of the steps_tall experiment's small tree.
+  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahWalk-v0 --env-kwargs "{$FLIP}" \
+    --steps 40000 --seed 0 --out runs/walk_ddpg_40k_s0
+  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahBox-v0 --env-kwargs "{\"box_height\": null, $FLIP}" \
+    --init-from runs/walk_ddpg_40k_s0/model.zip --learning-starts 1000 --steps 20000 --seed 0 --out runs/jump_ddpg_20k_s0
+}
+
 flat_baseline() {
   # Flat DDPG on the steps course with the tree's whole low-level budget (80k walk + 60k jump + <= 40k meta),
   # and a snapshot at the meta-controller's budget alone.
@@ -26,6 +34,7 @@ flat_baseline() {
 walk_then_jump > runs/walk_then_jump.log 2>&1 &
 flat_baseline > runs/flat_baseline.log 2>&1 &
 wait
+small_walk_then_jump > runs/small_walk_then_jump.log 2>&1
 
 $PY examples/export_skill.py runs/walk_ddpg_s0/model.zip --algo DDPG --name walk \
   --evaluation runs/walk_ddpg_s0/evaluation.json --out "$OUT/walk.skill.pt"
@@ -35,3 +44,7 @@ $PY examples/export_skill.py runs/flat_ddpg_steps_s0/model.zip --algo DDPG --nam
   --evaluation runs/flat_ddpg_steps_s0/evaluation.json --out "$OUT/flat_ddpg_steps.skill.pt"
 $PY examples/export_skill.py runs/flat_ddpg_steps_s0/model_40000.zip --algo DDPG --name flat_ddpg_steps_meta_budget \
   --evaluation runs/flat_ddpg_steps_s0/evaluation.json --steps 40000 --out "$OUT/flat_ddpg_steps_meta_budget.skill.pt"
+$PY examples/export_skill.py runs/walk_ddpg_40k_s0/model.zip --algo DDPG --name walk_small \
+  --evaluation runs/walk_ddpg_40k_s0/evaluation.json --out "$OUT/walk_small.skill.pt"
+$PY examples/export_skill.py runs/jump_ddpg_20k_s0/model.zip --algo DDPG --name jump_small \
+  --evaluation runs/jump_ddpg_20k_s0/evaluation.json --out "$OUT/jump_small.skill.pt"

@@ -18,12 +18,14 @@ def test_ratio_table_divides_the_tree_by_every_flat_arm():
     table = ratio_table(steps, fake_results(tree=[2.0, 2.2, 2.4], ddpg=[0.0, 0.0, 0.0], ddpg_equal=[1.0, 1.1, 1.2]))
     assert table is not None
     lines = table.splitlines()
-    assert lines[0] == "| ratio | seeds | obstacles cleared | success rate |"
-    assert lines[2].startswith("| DQN over walk, jump / flat DDPG (meta budget) | 3 / 3 | inf (the flat arm scored 0) |")
+    assert lines[0] == "| ratio | budgets | seeds | obstacles cleared | success rate |"
+    assert lines[2].startswith(
+        "| DQN over walk, jump / flat DDPG (meta budget) | 160,000 / 20,000 | 3 / 3 | inf (the flat arm scored 0) |"
+    )
     # 2.2 / 1.1 = 2 for both metrics; the interval brackets it
     equal = lines[3].split(" | ")
-    assert equal[0] == "| DQN over walk, jump / flat DDPG (equal budget, skills counted)"
-    for cell in equal[2:]:
+    assert equal[:3] == ["| DQN over walk, jump / flat DDPG (equal budget, skills counted)", "160,000 / 160,000", "3 / 3"]
+    for cell in equal[3:]:
         point, interval = cell.rstrip(" |").split("x ")
         low, high = (float(x) for x in interval.strip("[]").split(", "))
         assert float(point) == pytest.approx(2.0) and low <= 2.0 <= high
@@ -33,3 +35,19 @@ def test_ratio_table_waits_for_runs_and_skips_experiments_without_a_tree():
     table = ratio_table(get_experiment("steps_tall"), fake_results(tree=[1.0]))
     assert table is not None and table.splitlines()[2].endswith("| 1 / 0 | - | - |")
     assert ratio_table(get_experiment("walk"), fake_results(ddpg=[1.0], naf=[1.0])) is None
+
+
+def test_ratio_table_pairs_every_tree_with_every_flat_arm():
+    tall = get_experiment("steps_tall")
+    results = fake_results(
+        tree=[1.0, 1.2], tree_small=[0.8, 1.0], ddpg=[0.1, 0.1], ddpg_equal=[1.0, 1.2], ddpg_equal_small=[0.3, 0.6]
+    )
+    table = ratio_table(tall, results)
+    assert table is not None
+    rows = [line.split(" | ") for line in table.splitlines()[2:]]
+    labels = {arm.name: arm.label for arm in tall.arms}
+    expected = [(m, f) for m in ("tree", "tree_small") for f in ("ddpg", "ddpg_equal", "ddpg_equal_small")]
+    assert [row[0] for row in rows] == [f"| {labels[m]} / {labels[f]}" for m, f in expected]
+    # the small tree's equal-budget row: both 80k low-level steps, 0.9 / 0.45 = 2x
+    small = rows[expected.index(("tree_small", "ddpg_equal_small"))]
+    assert small[1] == "80,000 / 80,000" and small[3].startswith("2.00x [")

@@ -88,6 +88,7 @@ def test_run_resume_and_report(tmp_path):
     assert "Aggregated over the arms" in text
     assert (tmp_path / "tiny" / "report.md").read_text() == text
     assert (tmp_path / "tiny" / "report.png").stat().st_size > 1000
+    assert not (tmp_path / "tiny" / "report_budget.png").exists()  # no tree, no whole-budget plot
 
 
 def test_a_changed_budget_is_refused_before_training(tmp_path):
@@ -114,6 +115,10 @@ def test_meta_controller_arm(tmp_path):
     assert 40 <= result["low_level_steps"] <= 400  # meta-steps of at most 10 low-level steps each
     rows = read_rows(run_dir(tmp_path, experiment, arm, 0) / "evaluations.csv")
     assert [int(r["timesteps"]) for r in rows] == [20, 40]  # every 200 low-level steps = 20 meta-steps
+    # The shipped skills trained for steps of their own: the report also plots the tree at its whole budget.
+    text = write_report(experiment, tmp_path)
+    assert "![learning curves at the whole budget](report_budget.png)" in text
+    assert (tmp_path / "tiny" / "report_budget.png").stat().st_size > 1000
 
 
 def test_parallel_workers(tmp_path):
@@ -183,7 +188,7 @@ def test_every_equal_budget_arm_gets_its_meta_arms_whole_budget():
                 assert arm.steps == meta.steps * meta.option_steps + skill_training_steps(meta), (experiment.name, arm.name)
                 assert arm.eval_kwargs == meta.eval_kwargs and arm.course == meta.course  # judged on the same course
                 checked += 1
-    assert checked == 2
+    assert checked == 3
 
 
 def test_repeated_seeds_or_arms_are_refused(tmp_path):

@@ -241,13 +241,26 @@ TALL_STEPS: dict[str, Any] = {"step_height_range": [0.4, 0.6]}
 
 
 def _steps_tall() -> Experiment:
-    return _steps_comparison(
+    base = _steps_comparison(
         "steps_tall",
         "Tall steps (0.4-0.6 m): DQN over the shipped walk/jump skills vs flat DDPG, trained on those steps",
         "Not in the paper: its steps course gives no heights. Here the boxes are as tall as the cheetah's hips.",
         course_kwargs=TALL_STEPS,
         equal_seeds=None,
     )
+    # The same tree and skill recipe at half the skills' training (walk 40k, jump fine-tuned 20k from it), against
+    # flat DDPG with that smaller whole budget: where on the budget axis the reuse of skills pays.
+    small_tree = replace(
+        base.arm("tree"), name="tree_small", label="DQN over walk_small, jump_small", skills=("walk_small", "jump_small")
+    )
+    small_equal = replace(
+        base.arm("ddpg_equal"),
+        name="ddpg_equal_small",
+        label="flat DDPG (small tree's equal budget)",
+        steps=80_000,  # 20k meta-controller steps plus the 60k of walk_small and jump_small
+        budget_of="tree_small",
+    )
+    return replace(base, arms=(*base.arms, small_tree, small_equal))
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall())}

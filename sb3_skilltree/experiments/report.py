@@ -1,5 +1,6 @@
 """Report an experiment from its run folders: a markdown table (IQM and 95 % stratified bootstrap CIs over seeds)
-and PNG learning curves, written to ``runs/<experiment>/report.md`` and ``report.png``.
+and PNG learning curves, written to ``runs/<experiment>/report.md`` and ``report.png`` (plus ``report_budget.png``, the
+curves at the whole budget, when a tree's skills have training steps of their own).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
-from sb3_skilltree.experiments.configs import Experiment
+from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 
 METRIC_NAMES = {
@@ -140,13 +141,21 @@ def group_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     return "\n".join(lines)
 
 
-def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str, list[dict[str, Any]]], path: Path) -> Path:
+def plot_curves(
+    experiment: Experiment,
+    runs_dir: str | Path,
+    results: dict[str, list[dict[str, Any]]],
+    path: Path,
+    skills_counted: bool = False,
+) -> Path:
     """Learning curves: IQM over seeds of each metric against low-level steps, with a 95 % bootstrap band.
 
     :param experiment: the experiment
     :param runs_dir: root of all runs
     :param results: :func:`load_results`
     :param path: the PNG to write
+    :param skills_counted: put a meta-controller's curve at its whole budget (its skills' training steps added to its
+        own), so that each point faces flat agents that cost as many low-level steps
     """
     import matplotlib
 
@@ -164,14 +173,16 @@ def plot_curves(experiment: Experiment, runs_dir: str | Path, results: dict[str,
         steps = sorted(set.intersection(*(set(c) for c in curves.values())))
         if not steps:
             continue
-        xs = [np.mean([curves[s][t]["low_level_steps"] for s in curves]) for t in steps]
+        offset = skill_training_steps(arm) if skills_counted else 0
+        xs = [offset + np.mean([curves[s][t]["low_level_steps"] for s in curves]) for t in steps]
         for axis, metric in zip(axes[0], metrics, strict=True):
             stats = np.array([aggregate([curves[s][t][metric] for s in curves]) for t in steps])
             (line,) = axis.plot(xs, stats[:, 0], label=arm.label)
             axis.fill_between(xs, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
+    xlabel = "low-level env steps, skills' training counted" if skills_counted else "low-level env steps (this run's own)"
     for axis, metric in zip(axes[0], metrics, strict=True):
         axis.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda value, _: f"{value / 1000:g}k"))
-        axis.set_xlabel("low-level env steps (this run's own)")
+        axis.set_xlabel(xlabel)
         axis.set_ylabel(f"{METRIC_NAMES.get(metric, metric)} (IQM over seeds)")
         axis.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
@@ -194,37 +205,42 @@ def _ratio_cell(numerator: list[float], denominator: list[float]) -> str:
     return f"{point:.2f}x [{low:.2f}, {high:.2f}]" if np.isfinite(high) else f"{point:.2f}x [{low:.2f}, inf]"
 
 
+def _whole_budget(arm: Arm) -> int:
+    """Low-level steps an arm's agent cost: its own training plus, for a tree, its skills' recorded training."""
+    return arm.steps * arm.option_steps + skill_training_steps(arm) if arm.is_meta else arm.steps
+
+
 def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str | None:
-    """Markdown table: the meta-controller's mean over seeds divided by each flat arm's, with a 95 % bootstrap
-    interval (each arm's seeds resampled on their own, :func:`~sb3_skilltree.experiments.aggregate.ratio_ci`).
+    """Markdown table: each meta-controller's mean over seeds divided by each flat arm's, with a 95 % bootstrap
+    interval (each arm's seeds resampled on their own, :func:`~sb3_skilltree.experiments.aggregate.ratio_ci`), and
+    both agents' whole low-level budgets (skills' training counted) so that the equal-budget rows can be read off.
 
     :param experiment: the experiment
     :param results: :func:`load_results`
-    :return: None unless the experiment has exactly one meta arm, a flat arm and a count or rate metric
+    :return: None unless the experiment has a meta arm, a flat arm and a count or rate metric
     """
     metas = [arm for arm in experiment.arms if arm.is_meta]
+    flats = [arm for arm in experiment.arms if not arm.is_meta]
     metrics = [m for m in experiment.metrics if m in RATIO_METRICS]
-    if len(metas) != 1 or len(metas) == len(experiment.arms) or not metrics:
+    if not metas or not flats or not metrics:
         return None
-    meta = metas[0]
-    header = ["ratio", "seeds"] + [METRIC_NAMES.get(m, m) for m in metrics]
+    header = ["ratio", "budgets", "seeds"] + [METRIC_NAMES.get(m, m) for m in metrics]
     lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
-    for arm in experiment.arms:
-        if arm.is_meta:
-            continue
-        tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
-        seeds = f"{len(tops)} / {len(bottoms)}"
-        if not tops or not bottoms:
-            lines.append(f"| {meta.label} / {arm.label} | {seeds} |" + " - |" * len(metrics))
-            continue
-        cells = [f"{meta.label} / {arm.label}", seeds]
-        cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
-        lines.append("| " + " | ".join(cells) + " |")
+    for meta in metas:
+        for arm in flats:
+            tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
+            budgets = f"{_whole_budget(meta):,} / {arm.steps:,}"
+            cells = [f"{meta.label} / {arm.label}", budgets, f"{len(tops)} / {len(bottoms)}"]
+            if tops and bottoms:
+                cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
+            else:
+                cells += ["-"] * len(metrics)
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: bool = True) -> str:
-    """Write ``report.md`` (and ``report.png``) for ``experiment`` from whatever runs have finished.
+    """Write ``report.md`` (and ``report.png``, ``report_budget.png``) for ``experiment`` from whatever runs have finished.
 
     :param experiment: the experiment
     :param runs_dir: root of all runs
@@ -256,14 +272,18 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
     if ratios is not None:
         parts += [
             "",
-            "The meta-controller's mean over seeds divided by each flat arm's (95 % bootstrap interval, each arm's seeds "
-            "resampled separately):",
+            "Each meta-controller's mean over seeds divided by each flat arm's (95 % bootstrap interval, each arm's seeds "
+            "resampled separately); budgets are whole low-level step counts, the skills' training included:",
             "",
             ratios,
         ]
     if figure and any(results.values()):
         png = plot_curves(experiment, runs_dir, results, out / "report.png")
         parts += ["", f"![learning curves]({png.name})"]
+        if any(skill_training_steps(arm) for arm in experiment.arms):
+            png = plot_curves(experiment, runs_dir, results, out / "report_budget.png", skills_counted=True)
+            parts += ["", "The same curves with each tree's skills' training steps added to its own:", ""]
+            parts += [f"![learning curves at the whole budget]({png.name})"]
     text = "\n".join(parts) + "\n"
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.md").write_text(text)
