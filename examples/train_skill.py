@@ -4,6 +4,7 @@
     python examples/train_skill.py --algo ddpg --env SkillTree/CheetahBox-v0 --env-kwargs '{"box_height": null}' ...
     python examples/train_skill.py --env SkillTree/CheetahSteps-v0 --steps 180000 --save-at 40000 --out runs/flat
     python examples/train_skill.py --env SkillTree/CheetahBox-v0 --init-from runs/walk/model.zip ... (fine-tune)
+    python examples/train_skill.py --algo naf --batch-norm --env SkillTree/CheetahWalk-v0 --out runs/walk_naf
 
 Writes ``<out>/model.zip`` (SB3 format), ``<out>/monitor.csv`` and ``<out>/evaluation.json`` (mean return,
 success rate, flip rate and obstacles cleared over ``--eval-episodes`` seeded episodes).
@@ -25,9 +26,10 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
+from sb3_skilltree import NAF
 from sb3_skilltree.evaluation import evaluate
 
-ALGOS = {"ddpg": DDPG, "td3": TD3, "sac": SAC}
+ALGOS = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "naf": NAF}
 
 
 class SaveAt(BaseCallback):
@@ -69,12 +71,15 @@ def main() -> None:
     parser.add_argument("--learning-rate", type=float, default=1e-3)
     parser.add_argument("--learning-starts", type=int, default=5_000)
     parser.add_argument("--noise-std", type=float, default=0.1)
+    parser.add_argument("--batch-norm", action="store_true", help="NAF only: batch normalisation (policy_kwargs batch_norm)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--init-from", type=Path, default=None, help="start from this model's weights (fine-tuning)")
     parser.add_argument("--save-at", type=int, nargs="*", default=[], help="also save the model at these step counts")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    if args.batch_norm and args.algo != "naf":
+        parser.error(f"--batch-norm is a NAF policy option, not one of {args.algo}'s")
 
     th.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -90,7 +95,7 @@ def main() -> None:
         buffer_size=min(1_000_000, args.steps),
         learning_starts=args.learning_starts,
         batch_size=256,
-        policy_kwargs={"net_arch": args.net_arch},
+        policy_kwargs={"net_arch": args.net_arch} | ({"batch_norm": True} if args.batch_norm else {}),
         seed=args.seed,
         verbose=0,
         **kwargs,
