@@ -1,10 +1,9 @@
 # NAF hyperparameters for rl-zoo3 (`python -m rl_zoo3.train --algo naf --env ENV --gym-packages sb3_skilltree`
 # once NAF is registered in rl-zoo3's ALGOS; `benchmarks/naf_learning.py` reads this file directly).
 # Pendulum-v1: tuned on a 2-core CPU (noise type, NAF-P, shared vs separate heads, batch norm; 2 seeds), then
-# measured on 3 seeds: mean -169.5 at 15k steps (docs/naf.md). HalfCheetah-v5: this setting gave a mean of 431 (seeds 1729, 325, -761)
-# at 100k steps (3 seeds; DDPG 4530, seeds 0 and 1); lr 3e-4 / 1e-4 and separate heads were not better on seed 0.
-# policy_kwargs n_critics=2 (clipped double-V) gave 818 (1311, 1865, -721): not significant, two networks per update.
-# The SkillTree courses share the HalfCheetah block (the walk and jump experiments ran NAF with it: docs/results.md).
+# measured on 3 seeds: mean -169.5 at 15k steps (docs/naf.md). HalfCheetah-v5 without batch norm (the default block)
+# gave a mean of 431 (seeds 1729, 325, -761) at 100k steps; lr 3e-4 / 1e-4, separate heads, n-step returns, NAF-P,
+# tau 0.001, batch 512 were not better on seed 0; n_critics=2 (clipped double-V) gave 818 (1311, 1865, -721).
 
 Pendulum-v1:
   n_timesteps: 15000
@@ -21,7 +20,9 @@ Pendulum-v1:
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[200, 200])"
 
-HalfCheetah-v5: &cheetah-defaults
+# Any other continuous-control env (rl-zoo3 and sb3_skilltree.hyperparams fall back to it), and the block the
+# courses and HalfCheetah-v5 build on.
+default: &cheetah-defaults
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   gamma: 0.99
@@ -36,8 +37,13 @@ HalfCheetah-v5: &cheetah-defaults
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-# Any other continuous-control env (rl-zoo3 and sb3_skilltree.hyperparams fall back to it).
-default: *cheetah-defaults
+# Batch normalisation (input and hidden layers) and DDPG's [400, 300]: 3716 at 100k steps (seeds 3232, 3671, 4246;
+# DDPG 4655), against 3065 with batch norm at [256, 256] and 431 without it (docs/naf.md). The courses keep the
+# block above: their experiments in docs/results.md ran with it, and NAF with batch norm flipped in every episode on
+# CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
+HalfCheetah-v5:
+  <<: *cheetah-defaults
+  policy_kwargs: "dict(net_arch=[400, 300], batch_norm=True)"
 
 SkillTree/CheetahWalk-v0:
   <<: *cheetah-defaults
