@@ -116,8 +116,17 @@ class Experiment:
         for i, arm in enumerate(arms):
             if arm.budget_of is not None:
                 meta = by_name[arm.budget_of]
-                arms[i] = replace(arm, steps=meta.steps * meta.option_steps + skill_training_steps(meta))
+                arms[i] = replace(arm, steps=whole_budget(meta))
         return replace(self, arms=tuple(arms))
+
+
+def whole_budget(arm: Arm) -> int:
+    """Low-level steps an arm's agent costs: its own budget (a meta-controller: meta-steps x ``option_steps``) plus its
+    shipped skills' recorded training steps.
+
+    :param arm: the arm
+    """
+    return arm.steps * arm.option_steps + skill_training_steps(arm) if arm.is_meta else arm.steps
 
 
 def skill_training_steps(arm: Arm) -> int:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
-from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
+from sb3_skilltree.experiments.configs import Experiment, skill_training_steps, whole_budget
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 
 METRIC_NAMES = {
@@ -205,11 +205,6 @@ def _ratio_cell(numerator: list[float], denominator: list[float]) -> str:
     return f"{point:.2f}x [{low:.2f}, {high:.2f}]" if np.isfinite(high) else f"{point:.2f}x [{low:.2f}, inf]"
 
 
-def _whole_budget(arm: Arm) -> int:
-    """Low-level steps an arm's agent cost: its own training plus, for a tree, its skills' recorded training."""
-    return arm.steps * arm.option_steps + skill_training_steps(arm) if arm.is_meta else arm.steps
-
-
 def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str | None:
     """Markdown table: each meta-controller's mean over seeds divided by each flat arm's, with a 95 % bootstrap
     interval (each arm's seeds resampled on their own, :func:`~sb3_skilltree.experiments.aggregate.ratio_ci`), and
@@ -229,7 +224,7 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     for meta in metas:
         for arm in flats:
             tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
-            budgets = f"{_whole_budget(meta):,} / {arm.steps:,}"
+            budgets = f"{whole_budget(meta):,} / {arm.steps:,}"
             cells = [f"{meta.label} / {arm.label}", budgets, f"{len(tops)} / {len(bottoms)}"]
             if tops and bottoms:
                 cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
