@@ -222,9 +222,10 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     header = ["ratio", "budgets", "seeds"] + [METRIC_NAMES.get(m, m) for m in metrics]
     lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
     for meta in metas:
+        meta_budget = whole_budget(meta)  # reads the skill files: once per tree, not once per row
         for arm in flats:
             tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
-            budgets = f"{whole_budget(meta):,} / {arm.steps:,}"
+            budgets = f"{meta_budget:,} / {whole_budget(arm):,}"
             cells = [f"{meta.label} / {arm.label}", budgets, f"{len(tops)} / {len(bottoms)}"]
             if tops and bottoms:
                 cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
