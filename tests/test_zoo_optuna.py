@@ -116,7 +116,7 @@ def test_two_workers_one_killed_mid_trial(tmp_path, kind):
     try:
         victim, survivor = f"{HOST}:{first.pid}", f"{HOST}:{second.pid}"
         reader = _reader(spec)
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 600  # only a bound on a hang: the moment comes within seconds
         killed = None
         # Both workers up, and the first one training (all parameters drawn; a kill while it draws them works as well:
         # the retry keeps the parameters drawn so far and draws the rest). The first worker is stopped while we look,
@@ -147,7 +147,12 @@ def test_two_workers_one_killed_mid_trial(tmp_path, kind):
                 first.send_signal(signal.SIGCONT)
                 time.sleep(0.05)
         first.wait(timeout=10)
-        second.wait(timeout=180)
+        # Six short trials take ~1-2 min on 2 idle cores; the generous limit only catches a hung worker (a machine
+        # busy with training runs once took over 180 s), and its output says where it was.
+        try:
+            second.wait(timeout=900)
+        except subprocess.TimeoutExpired:
+            pytest.fail("the surviving worker did not finish in 900 s; its output:\n" + (tmp_path / "second.out").read_text())
         assert second.returncode == 0, (tmp_path / "second.out").read_text()
     finally:  # never leave a worker behind, least of all a stopped one
         for process in (first, second):
