@@ -57,6 +57,45 @@ def test_round_trip_same_actions(tmp_path, algo):
     assert node["normalization"]["var"] == [2.0] * model.observation_space.shape[0]
 
 
+@pytest.mark.parametrize("algo", ALGOS)
+def test_only_the_acting_network_is_stored(tmp_path, algo):
+    model = make(algo)
+    path = save_skill(Skill(model, "s", 5), tmp_path / "s.skill.pt")
+    tensors = th.load(path, weights_only=True)["tensors"]
+    acting = skill_io.ACTING_MODULES[algo.__name__]
+    assert {key.split(".", 1)[0] for key in tensors} == set(acting)
+    assert read_skill_metadata(path)["skill"]["stored_modules"] == list(acting)
+    whole = model.policy.state_dict()
+    assert 0 < len(tensors) < len(whole)
+    for key, tensor in tensors.items():
+        assert th.equal(tensor, whole[key])
+
+
+def test_a_file_with_every_module_still_loads(tmp_path, monkeypatch):
+    """Files written before skills kept only their acting network hold the whole policy and no stored_modules."""
+    model = make(DDPG)
+    monkeypatch.setattr(skill_io, "ACTING_MODULES", {})
+    path = save_skill(Skill(model, "old", 5), tmp_path / "old.skill.pt")
+    monkeypatch.undo()
+    assert len(th.load(path, weights_only=True)["tensors"]) == len(model.policy.state_dict())
+    loaded = load_skill(path)
+    assert th.equal(loaded.policy.critic_target.qf0[0].weight, model.policy.critic_target.qf0[0].weight)
+    obs = observations(model.observation_space)
+    np.testing.assert_array_equal(loaded.predict(obs)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_a_missing_acting_tensor_is_refused(tmp_path):
+    path = save_skill(Skill(make(DDPG), "cut", 5), tmp_path / "cut.skill.pt")
+
+    def drop(payload):
+        del payload["tensors"]["actor.mu.0.weight"]
+        payload["checksum"] = skill_io._checksum(payload["metadata"], payload["tensors"])  # a consistent but partial file
+
+    rewrite(path, drop)
+    with pytest.raises(ValueError, match=r"weights do not fit its policy \(missing \['actor.mu.0.weight'\]"):
+        load_skill(path)
+
+
 def test_vec_normalized_skill_round_trip(tmp_path):
     venv = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0))
     model = TD3("MlpPolicy", venv, policy_kwargs=dict(net_arch=[16]), learning_starts=30, seed=0, device="cpu")

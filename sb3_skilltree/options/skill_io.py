@@ -10,6 +10,10 @@ The metadata describes a tree of skills (a leaf, or a meta-skill with ``children
 constructor kwargs (classes by dotted name, resolved only from an allow-list), spaces, normalisation statistics,
 ``max_steps``/``option_steps`` and user facts (training command, seed, ...). The checksum covers the metadata
 string and every tensor's name, dtype, shape and bytes.
+
+Only the network that acts is stored (:data:`ACTING_MODULES`: the actor of DDPG/TD3/SAC, DQN's ``q_net``, NAF's
+``naf_net``), about a quarter of a DDPG policy: a loaded skill's critics and target networks are freshly initialised
+and unused, since a skill only predicts. To fine-tune a skill, start from the SB3 ``.zip`` it was exported from.
 """
 
 from __future__ import annotations
@@ -73,6 +77,16 @@ def infer_algorithm(policy: BasePolicy) -> str:
             return name
     return type(policy).__name__
 
+
+# The modules of each algorithm's policy that act (``predict``): a skill file stores only these. Critics, target
+# networks and twin networks are for training, which a frozen skill never does (fine-tune from the SB3 ``.zip``).
+ACTING_MODULES: dict[str, tuple[str, ...]] = {
+    "TD3": ("actor",),
+    "DDPG": ("actor",),
+    "SAC": ("actor",),
+    "DQN": ("q_net",),
+    "NAF": ("naf_net",),
+}
 
 # Classes in policy kwargs are stored by dotted name and re-imported only from these modules.
 _CLASS_MODULE_PREFIXES = ("torch.nn.", "torch.optim.", "stable_baselines3.common.torch_layers", "sb3_skilltree.naf.")
@@ -189,8 +203,10 @@ def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str,
     policy = skill.policy
     params = policy._get_constructor_parameters()
     kwargs = {k: _encode_kwarg(v, k) for k, v in params.items() if k not in _SKIPPED_POLICY_KWARGS}
+    acting = ACTING_MODULES.get(skill.algorithm)
     for key, tensor in policy.state_dict().items():
-        tensors[prefix + key] = tensor.detach().cpu().clone()
+        if acting is None or key.split(".", 1)[0] in acting:
+            tensors[prefix + key] = tensor.detach().cpu().clone()
     node: dict[str, Any] = {
         "name": skill.name,
         "max_steps": skill.max_steps,
@@ -202,6 +218,7 @@ def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str,
         "normalization": None if skill.normalization is None else skill.normalization.to_dict(),
         "termination": None if skill.termination is None else _callable_name(skill.termination),
         "tensor_prefix": prefix,
+        "stored_modules": None if acting is None else list(acting),
         "metadata": skill.metadata,
     }
     if skill.children is not None:
@@ -346,6 +363,9 @@ def _build(
         if k.startswith(prefix) and not k[len(prefix) :].startswith("children.")
     }
     missing, unexpected = policy.load_state_dict(own, strict=False)
+    stored = node.get("stored_modules")  # None (or absent, in older files): the file has every module's weights
+    if stored is not None:  # the training-only modules were left out on purpose; the acting ones must all be there
+        missing = [key for key in missing if key.split(".", 1)[0] in stored]
     if missing or unexpected:
         raise ValueError(f"Skill {node['name']!r}: weights do not fit its policy (missing {missing}, unexpected {unexpected})")
     policy.to(device)
