@@ -40,14 +40,24 @@ def test_ratio_table_waits_for_runs_and_skips_experiments_without_a_tree():
 def test_ratio_table_pairs_every_tree_with_every_flat_arm():
     tall = get_experiment("steps_tall")
     results = fake_results(
-        tree=[1.0, 1.2], tree_small=[0.8, 1.0], ddpg=[0.1, 0.1], ddpg_equal=[1.0, 1.2], ddpg_equal_small=[0.3, 0.6]
+        tree=[1.0, 1.2],
+        tree_small=[0.8, 1.0],
+        tree_tiny=[0.4, 0.4],
+        ddpg=[0.1, 0.1],
+        ddpg_equal=[1.0, 1.2],
+        ddpg_equal_small=[0.3, 0.6],
+        ddpg_equal_tiny=[0.1, 0.3],
     )
     table = ratio_table(tall, results)
     assert table is not None
     rows = [line.split(" | ") for line in table.splitlines()[2:]]
     labels = {arm.name: arm.label for arm in tall.arms}
-    expected = [(m, f) for m in ("tree", "tree_small") for f in ("ddpg", "ddpg_equal", "ddpg_equal_small")]
+    trees, flats = ("tree", "tree_small", "tree_tiny"), ("ddpg", "ddpg_equal", "ddpg_equal_small", "ddpg_equal_tiny")
+    assert {a.name for a in tall.arms} == {*trees, *flats}
+    expected = [(m, f) for m in trees for f in flats]
     assert [row[0] for row in rows] == [f"| {labels[m]} / {labels[f]}" for m, f in expected]
     # the small tree's equal-budget row: both 80k low-level steps, 0.9 / 0.45 = 2x
     small = rows[expected.index(("tree_small", "ddpg_equal_small"))]
     assert small[1] == "80,000 / 80,000" and small[3].startswith("2.00x [")
+    tiny = rows[expected.index(("tree_tiny", "ddpg_equal_tiny"))]
+    assert tiny[1] == "40,000 / 40,000" and tiny[3].startswith("2.00x [")

@@ -188,7 +188,7 @@ def test_every_equal_budget_arm_gets_its_meta_arms_whole_budget():
                 assert arm.steps == meta.steps * meta.option_steps + skill_training_steps(meta), (experiment.name, arm.name)
                 assert arm.eval_kwargs == meta.eval_kwargs and arm.course == meta.course  # judged on the same course
                 checked += 1
-    assert checked == 3
+    assert checked == 4
 
 
 def test_repeated_seeds_or_arms_are_refused(tmp_path):

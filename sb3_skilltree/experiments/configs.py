@@ -257,19 +257,35 @@ def _steps_tall() -> Experiment:
         course_kwargs=TALL_STEPS,
         equal_seeds=None,
     )
-    # The same tree and skill recipe at half the skills' training (walk 40k, jump fine-tuned 20k from it), against
-    # flat DDPG with that smaller whole budget: where on the budget axis the reuse of skills pays.
-    small_tree = replace(
-        base.arm("tree"), name="tree_small", label="DQN over walk_small, jump_small", skills=("walk_small", "jump_small")
+    # The same tree and skill recipe at half and at a quarter of the skills' training (walk 40k / 20k, jump fine-tuned
+    # 20k / 10k from it; the quarter tree also gets half the meta-steps), each against flat DDPG with that smaller whole
+    # budget: where on the budget axis the reuse of skills pays.
+    small_tree, small_equal = _smaller_tree(base, "small", 2000, 80_000)  # 20k meta-controller steps + 40k + 20k
+    tiny_tree, tiny_equal = _smaller_tree(base, "tiny", 1000, 40_000)  # 10k meta-controller steps + 20k + 10k
+    return replace(base, arms=(*base.arms, small_tree, small_equal, tiny_tree, tiny_equal))
+
+
+def _smaller_tree(base: Experiment, size: str, meta_steps: int, whole_budget: int) -> tuple[Arm, Arm]:
+    """A tree over the shipped ``walk_<size>`` / ``jump_<size>`` skills and flat DDPG at its whole budget.
+
+    :param base: experiment with a ``tree`` and a ``ddpg_equal`` arm to copy
+    :param size: suffix of the skills' and the arms' names
+    :param meta_steps: the tree's meta-steps
+    :param whole_budget: the tree's whole budget in low-level steps (the flat arm's steps; a test checks it against
+        the skill files)
+    """
+    skills = (f"walk_{size}", f"jump_{size}")
+    tree = replace(
+        base.arm("tree"), name=f"tree_{size}", label=f"DQN over {', '.join(skills)}", steps=meta_steps, skills=skills
     )
-    small_equal = replace(
+    equal = replace(
         base.arm("ddpg_equal"),
-        name="ddpg_equal_small",
-        label="flat DDPG (small tree's equal budget)",
-        steps=80_000,  # 20k meta-controller steps plus the 60k of walk_small and jump_small
-        budget_of="tree_small",
+        name=f"ddpg_equal_{size}",
+        label=f"flat DDPG ({size} tree's equal budget)",
+        steps=whole_budget,
+        budget_of=tree.name,
     )
-    return replace(base, arms=(*base.arms, small_tree, small_equal))
+    return tree, equal
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall())}
