@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the shipped skills and baselines in sb3_skilltree/pretrained/ (2-core CPU: ~1.5 h with both
-# chains running side by side, then ~20 min for the small and tiny pairs side by side). Every run is seeded;
-# each writes runs/<name>/evaluation.json.
+# chains running side by side, then ~20 min for the small and tiny pairs side by side and ~15 min for the
+# mid pair). Every run is seeded; each writes runs/<name>/evaluation.json.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -33,6 +33,14 @@ tiny_walk_then_jump() {
     --init-from runs/walk_ddpg_20k_s0/model.zip --learning-starts 1000 --steps 10000 --seed 0 --out runs/jump_ddpg_10k_s0
 }
 
+mid_walk_then_jump() {
+  # The small pair's 80k split differently: walk 60k, jump 10k (and 1000 meta-steps): the steps_tall mid tree.
+  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahWalk-v0 --env-kwargs "{$FLIP}" \
+    --steps 60000 --seed 0 --out runs/walk_ddpg_60k_s0
+  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahBox-v0 --env-kwargs "{\"box_height\": null, $FLIP}" \
+    --init-from runs/walk_ddpg_60k_s0/model.zip --learning-starts 1000 --steps 10000 --seed 0 --out runs/jump_ddpg_60k10k_s0
+}
+
 flat_baseline() {
   # Flat DDPG on the steps course with the tree's whole low-level budget (80k walk + 60k jump + <= 40k meta),
   # and a snapshot at the meta-controller's budget alone.
@@ -46,6 +54,7 @@ wait
 small_walk_then_jump > runs/small_walk_then_jump.log 2>&1 &
 tiny_walk_then_jump > runs/tiny_walk_then_jump.log 2>&1 &
 wait
+mid_walk_then_jump > runs/mid_walk_then_jump.log 2>&1
 
 $PY examples/export_skill.py runs/walk_ddpg_s0/model.zip --algo DDPG --name walk \
   --evaluation runs/walk_ddpg_s0/evaluation.json --out "$OUT/walk.skill.pt"
@@ -63,3 +72,7 @@ $PY examples/export_skill.py runs/walk_ddpg_20k_s0/model.zip --algo DDPG --name 
   --evaluation runs/walk_ddpg_20k_s0/evaluation.json --out "$OUT/walk_tiny.skill.pt"
 $PY examples/export_skill.py runs/jump_ddpg_10k_s0/model.zip --algo DDPG --name jump_tiny \
   --evaluation runs/jump_ddpg_10k_s0/evaluation.json --out "$OUT/jump_tiny.skill.pt"
+$PY examples/export_skill.py runs/walk_ddpg_60k_s0/model.zip --algo DDPG --name walk_mid \
+  --evaluation runs/walk_ddpg_60k_s0/evaluation.json --out "$OUT/walk_mid.skill.pt"
+$PY examples/export_skill.py runs/jump_ddpg_60k10k_s0/model.zip --algo DDPG --name jump_mid \
+  --evaluation runs/jump_ddpg_60k10k_s0/evaluation.json --out "$OUT/jump_mid.skill.pt"

@@ -37,11 +37,12 @@ def test_ratio_table_waits_for_runs_and_skips_experiments_without_a_tree():
     assert ratio_table(get_experiment("walk"), fake_results(ddpg=[1.0], naf=[1.0])) is None
 
 
-def test_ratio_table_pairs_every_tree_with_every_flat_arm():
+def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():
     tall = get_experiment("steps_tall")
     results = fake_results(
         tree=[1.0, 1.2],
         tree_small=[0.8, 1.0],
+        tree_mid=[1.2, 1.5],
         tree_tiny=[0.4, 0.4],
         ddpg=[0.1, 0.1],
         ddpg_equal=[1.0, 1.2],
@@ -52,12 +53,27 @@ def test_ratio_table_pairs_every_tree_with_every_flat_arm():
     assert table is not None
     rows = [line.split(" | ") for line in table.splitlines()[2:]]
     labels = {arm.name: arm.label for arm in tall.arms}
-    trees, flats = ("tree", "tree_small", "tree_tiny"), ("ddpg", "ddpg_equal", "ddpg_equal_small", "ddpg_equal_tiny")
-    assert {a.name for a in tall.arms} == {*trees, *flats}
-    expected = [(m, f) for m in trees for f in flats]
+    assert set(labels) == set(results)
+    # Each tree: the meta-budget arm (no budget_of) and the flat arms with the same whole budget, nothing else.
+    expected = [
+        ("tree", "ddpg"),
+        ("tree", "ddpg_equal"),
+        ("tree_small", "ddpg"),
+        ("tree_small", "ddpg_equal_small"),
+        ("tree_mid", "ddpg"),
+        ("tree_mid", "ddpg_equal_small"),  # walk 60k + jump 10k + 10k meta-steps: the small tree's 80k
+        ("tree_tiny", "ddpg"),
+        ("tree_tiny", "ddpg_equal_tiny"),
+    ]
     assert [row[0] for row in rows] == [f"| {labels[m]} / {labels[f]}" for m, f in expected]
+    for (meta, flat), row in zip(expected, rows, strict=True):
+        if flat != "ddpg":
+            left, right = row[1].split(" / ")
+            assert left == right, (meta, flat, row[1])
     # the small tree's equal-budget row: both 80k low-level steps, 0.9 / 0.45 = 2x
     small = rows[expected.index(("tree_small", "ddpg_equal_small"))]
     assert small[1] == "80,000 / 80,000" and small[3].startswith("2.00x [")
+    mid = rows[expected.index(("tree_mid", "ddpg_equal_small"))]
+    assert mid[1] == "80,000 / 80,000" and mid[3].startswith("3.00x [")
     tiny = rows[expected.index(("tree_tiny", "ddpg_equal_tiny"))]
     assert tiny[1] == "40,000 / 40,000" and tiny[3].startswith("2.00x [")

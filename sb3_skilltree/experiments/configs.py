@@ -258,34 +258,39 @@ def _steps_tall() -> Experiment:
         equal_seeds=None,
     )
     # The same tree and skill recipe at half and at a quarter of the skills' training (walk 40k / 20k, jump fine-tuned
-    # 20k / 10k from it; the quarter tree also gets half the meta-steps), each against flat DDPG with that smaller whole
-    # budget: where on the budget axis the reuse of skills pays.
-    small_tree, small_equal = _smaller_tree(base, "small", 2000, 80_000)  # 20k meta-controller steps + 40k + 20k
-    tiny_tree, tiny_equal = _smaller_tree(base, "tiny", 1000, 40_000)  # 10k meta-controller steps + 20k + 10k
-    return replace(base, arms=(*base.arms, small_tree, small_equal, tiny_tree, tiny_equal))
+    # 20k / 10k from it; the quarter tree also gets half the meta-steps), and the half budget split differently (walk
+    # 60k, jump 10k, 1000 meta-steps), each against flat DDPG with the same whole budget: where on the budget axis,
+    # and with which split, the reuse of skills pays.
+    small, mid, tiny = _tree(base, "small", 2000), _tree(base, "mid", 1000), _tree(base, "tiny", 1000)
+    small_equal = _equal_budget(base, small, 80_000)  # 20k meta-controller steps + 40k + 20k (mid: 10k + 60k + 10k)
+    tiny_equal = _equal_budget(base, tiny, 40_000)  # 10k meta-controller steps + 20k + 10k
+    return replace(base, arms=(*base.arms, small, small_equal, mid, tiny, tiny_equal))
 
 
-def _smaller_tree(base: Experiment, size: str, meta_steps: int, whole_budget: int) -> tuple[Arm, Arm]:
-    """A tree over the shipped ``walk_<size>`` / ``jump_<size>`` skills and flat DDPG at its whole budget.
+def _tree(base: Experiment, size: str, meta_steps: int) -> Arm:
+    """The experiment's ``tree`` arm over the shipped ``walk_<size>`` / ``jump_<size>`` skills instead.
 
-    :param base: experiment with a ``tree`` and a ``ddpg_equal`` arm to copy
-    :param size: suffix of the skills' and the arms' names
+    :param base: experiment with a ``tree`` arm to copy
+    :param size: suffix of the skills' and the arm's names
     :param meta_steps: the tree's meta-steps
-    :param whole_budget: the tree's whole budget in low-level steps (the flat arm's steps; a test checks it against
-        the skill files)
     """
     skills = (f"walk_{size}", f"jump_{size}")
-    tree = replace(
+    return replace(
         base.arm("tree"), name=f"tree_{size}", label=f"DQN over {', '.join(skills)}", steps=meta_steps, skills=skills
     )
-    equal = replace(
-        base.arm("ddpg_equal"),
-        name=f"ddpg_equal_{size}",
-        label=f"flat DDPG ({size} tree's equal budget)",
-        steps=whole_budget,
-        budget_of=tree.name,
-    )
-    return tree, equal
+
+
+def _equal_budget(base: Experiment, tree: Arm, steps: int) -> Arm:
+    """The experiment's ``ddpg_equal`` arm with ``tree``'s whole budget.
+
+    :param base: experiment with a ``ddpg_equal`` arm to copy
+    :param tree: the meta arm whose whole budget this is
+    :param steps: that budget in low-level steps (:meth:`Experiment.with_steps` recomputes it; a test checks it
+        against the skill files)
+    """
+    size = tree.name.removeprefix("tree_")
+    label = f"flat DDPG ({size} tree's equal budget)"
+    return replace(base.arm("ddpg_equal"), name=f"ddpg_equal_{size}", label=label, steps=steps, budget_of=tree.name)
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall())}

@@ -206,9 +206,11 @@ def _ratio_cell(numerator: list[float], denominator: list[float]) -> str:
 
 
 def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]) -> str | None:
-    """Markdown table: each meta-controller's mean over seeds divided by each flat arm's, with a 95 % bootstrap
+    """Markdown table: each meta-controller's mean over seeds divided by a flat arm's, with a 95 % bootstrap
     interval (each arm's seeds resampled on their own, :func:`~sb3_skilltree.experiments.aggregate.ratio_ci`), and
-    both agents' whole low-level budgets (skills' training counted) so that the equal-budget rows can be read off.
+    both agents' whole low-level budgets (skills' training counted). A tree faces the flat arms of no particular
+    tree's budget (``budget_of`` unset: e.g. the meta-controller's budget alone) and those whose whole budget equals
+    its own; the other pairs compare unequal budgets (the whole-budget plot shows them all).
 
     :param experiment: the experiment
     :param results: :func:`load_results`
@@ -224,6 +226,8 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     for meta in metas:
         meta_budget = whole_budget(meta)  # reads the skill files: once per tree, not once per row
         for arm in flats:
+            if arm.budget_of is not None and whole_budget(arm) != meta_budget:
+                continue
             tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
             budgets = f"{meta_budget:,} / {whole_budget(arm):,}"
             cells = [f"{meta.label} / {arm.label}", budgets, f"{len(tops)} / {len(bottoms)}"]
