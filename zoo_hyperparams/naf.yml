@@ -37,12 +37,14 @@ default: &cheetah-defaults
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-# Batch normalisation (input and hidden layers) and DDPG's [400, 300]: 3716 at 100k steps (seeds 3232, 3671, 4246;
-# DDPG 4655), against 3065 with batch norm at [256, 256] and 431 without it (docs/naf.md). The courses keep the
-# block above: their experiments in docs/results.md ran with it, and NAF with batch norm flipped in every episode on
-# CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
+# Batch normalisation (input and hidden layers), DDPG's [400, 300] and two updates per env step (the paper's I = 2):
+# 4207 at 100k steps (seeds 4277, 4637, 3705; DDPG 4655), against 3716 with I = 1, 3065 with batch norm at
+# [256, 256] and 431 without it (docs/naf.md). The courses keep the block above: their experiments in
+# docs/results.md ran with it, and NAF with batch norm flipped in every episode on CheetahWalk-v0 with
+# terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
   <<: *cheetah-defaults
+  gradient_steps: 2
   policy_kwargs: "dict(net_arch=[400, 300], batch_norm=True)"
 
 SkillTree/CheetahWalk-v0:
