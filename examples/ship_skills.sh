@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the shipped skills and baselines in sb3_skilltree/pretrained/ (2-core CPU: ~1.5 h with both
-# chains running side by side, then ~20 min for the small and tiny pairs side by side and ~15 min for the
-# mid pair). Every run is seeded; each writes runs/<name>/evaluation.json.
+# chains running side by side, then ~20 min for the small and tiny pairs side by side and ~40 min for the
+# three mid pairs). Every run is seeded; each writes runs/<name>/evaluation.json.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -34,11 +34,14 @@ tiny_walk_then_jump() {
 }
 
 mid_walk_then_jump() {
-  # The small pair's 80k split differently: walk 60k, jump 10k (and 1000 meta-steps): the steps_tall mid tree.
-  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahWalk-v0 --env-kwargs "{$FLIP}" \
-    --steps 60000 --seed 0 --out runs/walk_ddpg_60k_s0
-  $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahBox-v0 --env-kwargs "{\"box_height\": null, $FLIP}" \
-    --init-from runs/walk_ddpg_60k_s0/model.zip --learning-starts 1000 --steps 10000 --seed 0 --out runs/jump_ddpg_60k10k_s0
+  # The small pair's 80k split differently: walk 60k, jump 10k (and 1000 meta-steps): the steps_tall mid tree,
+  # with skill seeds 0, 1 and 2 (the mid_s1 and mid_s2 trees: how much the tree depends on its skills' seed).
+  for s in 0 1 2; do
+    $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahWalk-v0 --env-kwargs "{$FLIP}" \
+      --steps 60000 --seed $s --out runs/walk_ddpg_60k_s$s
+    $PY examples/train_skill.py --algo ddpg --env SkillTree/CheetahBox-v0 --env-kwargs "{\"box_height\": null, $FLIP}" \
+      --init-from runs/walk_ddpg_60k_s$s/model.zip --learning-starts 1000 --steps 10000 --seed $s --out runs/jump_ddpg_60k10k_s$s
+  done
 }
 
 flat_baseline() {
@@ -72,7 +75,10 @@ $PY examples/export_skill.py runs/walk_ddpg_20k_s0/model.zip --algo DDPG --name 
   --evaluation runs/walk_ddpg_20k_s0/evaluation.json --out "$OUT/walk_tiny.skill.pt"
 $PY examples/export_skill.py runs/jump_ddpg_10k_s0/model.zip --algo DDPG --name jump_tiny \
   --evaluation runs/jump_ddpg_10k_s0/evaluation.json --out "$OUT/jump_tiny.skill.pt"
-$PY examples/export_skill.py runs/walk_ddpg_60k_s0/model.zip --algo DDPG --name walk_mid \
-  --evaluation runs/walk_ddpg_60k_s0/evaluation.json --out "$OUT/walk_mid.skill.pt"
-$PY examples/export_skill.py runs/jump_ddpg_60k10k_s0/model.zip --algo DDPG --name jump_mid \
-  --evaluation runs/jump_ddpg_60k10k_s0/evaluation.json --out "$OUT/jump_mid.skill.pt"
+for s in 0 1 2; do
+  suffix=$([ $s = 0 ] && echo "" || echo "_s$s")
+  $PY examples/export_skill.py runs/walk_ddpg_60k_s$s/model.zip --algo DDPG --name walk_mid$suffix \
+    --evaluation runs/walk_ddpg_60k_s$s/evaluation.json --out "$OUT/walk_mid$suffix.skill.pt"
+  $PY examples/export_skill.py runs/jump_ddpg_60k10k_s$s/model.zip --algo DDPG --name jump_mid$suffix \
+    --evaluation runs/jump_ddpg_60k10k_s$s/evaluation.json --out "$OUT/jump_mid$suffix.skill.pt"
+done

@@ -43,6 +43,8 @@ def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():
         tree=[1.0, 1.2],
         tree_small=[0.8, 1.0],
         tree_mid=[1.2, 1.5],
+        tree_mid_s1=[0.9, 0.9],
+        tree_mid_s2=[0.9, 1.8],
         tree_tiny=[0.4, 0.4],
         ddpg=[0.1, 0.1],
         ddpg_equal=[1.0, 1.2],
@@ -62,6 +64,10 @@ def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():
         ("tree_small", "ddpg_equal_small"),
         ("tree_mid", "ddpg"),
         ("tree_mid", "ddpg_equal_small"),  # walk 60k + jump 10k + 10k meta-steps: the small tree's 80k
+        ("tree_mid_s1", "ddpg"),
+        ("tree_mid_s1", "ddpg_equal_small"),
+        ("tree_mid_s2", "ddpg"),
+        ("tree_mid_s2", "ddpg_equal_small"),
         ("tree_tiny", "ddpg"),
         ("tree_tiny", "ddpg_equal_tiny"),
     ]

@@ -261,10 +261,12 @@ def _steps_tall() -> Experiment:
     # 20k / 10k from it; the quarter tree also gets half the meta-steps), and the half budget split differently (walk
     # 60k, jump 10k, 1000 meta-steps), each against flat DDPG with the same whole budget: where on the budget axis,
     # and with which split, the reuse of skills pays.
-    small, mid, tiny = _tree(base, "small", 2000), _tree(base, "mid", 1000), _tree(base, "tiny", 1000)
+    # The mid tree also with skills trained on seeds 1 and 2 (its DQN seeds only vary the meta-controller).
+    small, tiny = _tree(base, "small", 2000), _tree(base, "tiny", 1000)
+    mids = tuple(_tree(base, size, 1000) for size in ("mid", "mid_s1", "mid_s2"))
     small_equal = _equal_budget(base, small, 80_000)  # 20k meta-controller steps + 40k + 20k (mid: 10k + 60k + 10k)
     tiny_equal = _equal_budget(base, tiny, 40_000)  # 10k meta-controller steps + 20k + 10k
-    return replace(base, arms=(*base.arms, small, small_equal, mid, tiny, tiny_equal))
+    return replace(base, arms=(*base.arms, small, small_equal, *mids, tiny, tiny_equal))
 
 
 def _tree(base: Experiment, size: str, meta_steps: int) -> Arm:
