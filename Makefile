@@ -29,7 +29,7 @@ demo: $(VENV)/.demo
 courses: $(VENV)/.demo
 	$(PY) -m sb3_skilltree courses --out docs/img
 
-# The paper's four experiments and steps_tall at their default budgets (about 3.5 hours on 2 cores; docs/results.md).
+# The paper's four experiments and steps_tall at their default budgets (about 4 hours on 2 cores; docs/results.md).
 experiments: $(VENV)/.demo
 	for name in walk slope jump steps steps_tall; do $(PY) -m sb3_skilltree.experiments $$name || exit 1; done
 
