@@ -226,10 +226,11 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     for meta in metas:
         meta_budget = whole_budget(meta)  # reads the skill files: once per tree, not once per row
         for arm in flats:
-            if arm.budget_of is not None and whole_budget(arm) != meta_budget:
+            flat_budget = whole_budget(arm)
+            if arm.budget_of is not None and flat_budget != meta_budget:
                 continue
             tops, bottoms = results.get(meta.name, []), results.get(arm.name, [])
-            budgets = f"{meta_budget:,} / {whole_budget(arm):,}"
+            budgets = f"{meta_budget:,} / {flat_budget:,}"
             cells = [f"{meta.label} / {arm.label}", budgets, f"{len(tops)} / {len(bottoms)}"]
             if tops and bottoms:
                 cells += [_ratio_cell([r["final"][m] for r in tops], [r["final"][m] for r in bottoms]) for m in metrics]
