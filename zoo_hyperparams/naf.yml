@@ -42,8 +42,9 @@ default: &cheetah-defaults
 # [256, 256] and 431 without it (docs/naf.md). From this setting tau 0.01 and noise_std 0.05 were behind on two seeds,
 # n_critics=2 gave 3743 (steadier, lower), lr 5e-4 ended lower on two seeds, the paper's separate 2 x 200 heads gave
 # 3320, lr 2e-3 collapsed on seed 1, and Huber loss, learning_starts 5000, batch 512 and Ornstein-Uhlenbeck noise
-# ended lower on seed 0. The courses keep the block above: their experiments in docs/results.md ran with it, and NAF
-# with batch norm flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
+# ended lower on seed 0 (max_grad_norm 10 and 100 far behind at 60k). The courses keep the block above: their
+# experiments in docs/results.md ran with it, and NAF with batch norm flipped in every episode on CheetahWalk-v0
+# with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
   <<: *cheetah-defaults
   gradient_steps: 2
