@@ -39,10 +39,9 @@ default: &cheetah-defaults
 
 # Batch normalisation (input and hidden layers), DDPG's [400, 300] and two updates per env step (the paper's I = 2):
 # 4207 at 100k steps (seeds 4277, 4637, 3705; DDPG 4655), against 3716 with I = 1, 3065 with batch norm at
-# [256, 256] and 431 without it (docs/naf.md). From this setting tau 0.01 and noise_std 0.05 were behind on two seeds,
-# n_critics=2 gave 3743 (steadier, lower), lr 5e-4 ended lower on two seeds, the paper's separate 2 x 200 heads gave
-# 3320, lr 2e-3 collapsed on seed 1, and Huber loss, learning_starts 5000, batch 512 and Ornstein-Uhlenbeck noise
-# ended lower on seed 0 (max_grad_norm 10 and 100 far behind at 60k). The courses keep the block above: their
+# [256, 256] and 431 without it (docs/naf.md). Rounds 6-10 there change one value each from this setting (tau,
+# noise scale and type, n_critics, lr both ways, separate heads, Huber loss, learning_starts, batch, max_grad_norm);
+# none did better on the seeds it ran. The courses keep the block above: their
 # experiments in docs/results.md ran with it, and NAF with batch norm flipped in every episode on CheetahWalk-v0
 # with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
