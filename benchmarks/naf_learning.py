@@ -14,7 +14,13 @@ Examples::
         --eval-interval 1000 --out /tmp/naf_results
     python benchmarks/naf_learning.py --env HalfCheetah-v5 --algos naf --seeds 0 --steps 100000 \
         --eval-interval 5000 --out /tmp/naf_results
+    python benchmarks/naf_learning.py --env HalfCheetah-v5 --algos naf --seeds 0 --steps 100000 \
+        --eval-interval 10000 --out /tmp/naf_scaled \
+        --override 'naf:env_wrapper=[{sb3_skilltree.wrappers.ScaleReward: {scale: 0.1}}]'
     python benchmarks/naf_learning.py --env Pendulum-v1 --plot-only --out /tmp/naf_results
+
+An ``env_wrapper`` entry (in the YAML or as an override) wraps the training and evaluation envs outside
+``Monitor``, as rl-zoo3 does, so the returns reported stay those of the unwrapped task.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import glob
 import os
 import time
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -86,6 +93,26 @@ def load_hyperparams(algo: str, env_id: str, overrides: list[str]) -> dict[str, 
     return params
 
 
+def env_wrapper(params: dict[str, Any]) -> Callable[[gym.Env], gym.Env]:
+    """
+    Read rl-zoo3's ``env_wrapper`` entry and return what wraps each env with it (the identity without one).
+
+    As in rl-zoo3 (and SB3's ``make_vec_env``) the wrappers go outside ``Monitor``, on the training and the
+    evaluation env alike, so the evaluation returns stay those of the unwrapped task (e.g. unscaled rewards).
+
+    :param params: Hyperparameters as read from the YAML file
+    :return: A callable that wraps one env
+    """
+    spec = params.get("env_wrapper")
+    if spec is None:
+        return lambda env: env
+    from rl_zoo3.utils import get_wrapper_class
+
+    wrapper = get_wrapper_class({"env_wrapper": spec})
+    assert wrapper is not None
+    return wrapper
+
+
 def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, Any]]:
     """
     Turn rl-zoo3 hyperparameters into constructor keyword arguments.
@@ -96,6 +123,7 @@ def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, A
     """
     params = dict(params)
     params.pop("n_timesteps", None)
+    params.pop("env_wrapper", None)  # applied to the envs by env_wrapper()
     policy = params.pop("policy", "MlpPolicy")
     noise_type, noise_std = params.pop("noise_type", None), params.pop("noise_std", 0.1)
     if noise_type == "normal":
@@ -144,11 +172,11 @@ def run_one(args: argparse.Namespace, algo: str, seed: int) -> Path:
     :param seed: Random seed
     :return: The CSV file written
     """
-    env = Monitor(gym.make(args.env))
-    eval_env = Monitor(gym.make(args.env))
+    params = load_hyperparams(algo, args.env, args.override)
+    wrapper = env_wrapper(params)
+    env, eval_env = (wrapper(Monitor(gym.make(args.env))) for _ in range(2))
     eval_env.reset(seed=10_000 + seed)
     eval_env.action_space.seed(10_000 + seed)
-    params = load_hyperparams(algo, args.env, args.override)
     policy, kwargs = to_kwargs(params, int(np.prod(env.action_space.shape)))
     print(f"[{algo} seed={seed}] {args.env} {args.steps} steps, hyperparameters: {params}", flush=True)
     model = ALGOS[algo](policy, env, seed=seed, verbose=0, device="cpu", **kwargs)
