@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -25,12 +26,12 @@ class ScaleReward(gym.RewardWrapper):
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0):
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)):
+        if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
             raise TypeError(f"`scale` must be a number, got {type(scale).__name__}")
-        if not (math.isfinite(scale) and scale > 0):
+        if not (math.isfinite(float(scale)) and scale > 0):
             raise ValueError(f"`scale` must be finite and > 0, got {scale}")
         super().__init__(env)
-        self.scale = float(scale)
+        self.scale: float = float(scale)
 
     def reward(self, reward: SupportsFloat) -> Any:
         """

@@ -34,6 +34,11 @@ def test_rewards_are_scaled_and_nothing_else_changes():
     assert all(isinstance(reward, float) for reward in scaled_rewards)
 
 
+def test_numpy_scalars_are_accepted():
+    assert ScaleReward(gym.make("Pendulum-v1"), scale=np.float32(0.5)).scale == 0.5
+    assert ScaleReward(gym.make("Pendulum-v1"), scale=np.int64(2)).scale == 2.0
+
+
 class _ZeroAction:
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         return np.zeros((len(observation), 1), dtype=np.float32), None
