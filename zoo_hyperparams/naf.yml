@@ -37,14 +37,14 @@ default: &cheetah-defaults
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-# Batch normalisation (input and hidden layers), DDPG's [400, 300], two updates per env step (the paper's I = 2) and
-# rewards scaled by 0.1 for the learner (the evaluation returns stay unscaled: rl-zoo3 wraps outside Monitor):
-# 4396 at 100k steps on seeds 0-2 (DDPG 4655), ahead of DDPG from 20k to 90k; unscaled 4207, with I = 1 3716,
-# batch norm at [256, 256] 3065, without it 431 (docs/naf.md). Rounds 6-10 there change one value each from the
-# unscaled setting (tau, noise scale and type, n_critics, lr both ways, separate heads, Huber loss, learning_starts,
-# batch, max_grad_norm), none better; rounds 11-12 try scales 0.3, 0.1, 0.05, 0.03. The courses keep the block above: their
-# experiments in docs/results.md ran with it, and NAF with batch norm flipped in every episode on CheetahWalk-v0
-# with terminate_when_flipped (80k steps, docs/results.md).
+# Batch normalisation (input and hidden layers), DDPG's [400, 300], two updates per env step (the paper's I = 2)
+# and rewards scaled by 0.1 for the learner (evaluation returns stay unscaled: rl-zoo3 wraps outside Monitor):
+# 4396 at 100k steps on seeds 0-2 (DDPG 4655; 3882 over seeds 0-4), ahead of DDPG from 20k to 90k; unscaled
+# 4207, with I = 1 3716, batch norm at [256, 256] 3065, without it 431 (docs/naf.md). Rounds 6-10 there change
+# one value each from the unscaled setting (tau, noise scale and type, n_critics, lr both ways, separate heads,
+# Huber loss, learning_starts, batch, max_grad_norm), none better; rounds 11-12 try scales 0.3, 0.1, 0.05, 0.03.
+# The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
+# flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
   <<: *cheetah-defaults
   gradient_steps: 2
