@@ -13,16 +13,16 @@ from sb3_skilltree.wrappers import ScaleReward
 from sb3_skilltree.zoo import ZOO_HYPERPARAMS
 
 
-def _rollout(env: gym.Env, seed: int, n_steps: int) -> tuple[list[np.ndarray], list[float]]:
+def _rollout(env: gym.Env, seed: int, n_steps: int) -> tuple[list[np.ndarray], list]:
+    # n_steps stays within one episode (Pendulum truncates at 200), so every observation is a step's
     obs, _ = env.reset(seed=seed)
     env.action_space.seed(seed)
     observations, rewards = [obs], []
     for _ in range(n_steps):
         obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert not (terminated or truncated)
         observations.append(obs)
-        rewards.append(float(reward))
-        if terminated or truncated:
-            obs, _ = env.reset()
+        rewards.append(reward)  # as the env returned it: the scaled type is checked below
     return observations, rewards
 
 
