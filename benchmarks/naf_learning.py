@@ -43,7 +43,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-from sb3_skilltree.hyperparams import parse_python_literal
+from sb3_skilltree.hyperparams import learning_rate_schedule, parse_python_literal
 from sb3_skilltree.naf import NAF
 
 ALGOS: dict[str, Any] = {"naf": NAF, "ddpg": DDPG}
@@ -134,6 +134,8 @@ def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, A
         raise ValueError(f"Unknown noise_type {noise_type!r}")
     if isinstance(params.get("policy_kwargs"), str):
         params["policy_kwargs"] = parse_python_literal(params["policy_kwargs"], "policy_kwargs")
+    if "learning_rate" in params:  # "lin_1e-3": linear decay to 0 over the run, as in rl-zoo3
+        params["learning_rate"] = learning_rate_schedule(params["learning_rate"])
     return policy, params
 
 

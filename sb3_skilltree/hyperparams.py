@@ -70,6 +70,24 @@ def parse_python_literal(text: str, where: str = "value") -> Any:
     return _literal(tree.body, where)
 
 
+def learning_rate_schedule(rate: Any, where: str = "learning_rate") -> Any:
+    """Read a zoo ``learning_rate``: a number stays as it is; ``"lin_<initial>"`` becomes rl-zoo3's linear
+    schedule, from ``<initial>`` at the start of ``learn()`` to 0 at its end.
+
+    :param rate: the value from the YAML file
+    :param where: what to name in error messages (file and key)
+    :return: a number or a :class:`~stable_baselines3.common.utils.LinearSchedule`
+    """
+    if not isinstance(rate, str):
+        return rate
+    if not rate.startswith("lin_"):
+        raise HyperparameterError(f"{where} {rate!r}: a number or 'lin_<initial value>'")
+    initial = parse_python_literal(rate[4:], where)
+    if isinstance(initial, bool) or not isinstance(initial, int | float) or not initial > 0:
+        raise HyperparameterError(f"{where} {rate!r}: the initial value after 'lin_' must be a positive number")
+    return LinearSchedule(float(initial), 0.0, 1.0)
+
+
 def read_zoo_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Read a zoo YAML file (safe loader; anchors and merge keys work) into ``{env_id: entry}``.
 
@@ -116,12 +134,8 @@ def algorithm_kwargs(
     zoo = {key: entry.pop(key) for key in list(entry) if key in ZOO_KEYS}
     if isinstance(entry.get("policy_kwargs"), str):
         entry["policy_kwargs"] = parse_python_literal(entry["policy_kwargs"], f"{path}: [{env_id}] policy_kwargs")
-    rate = entry.get("learning_rate")
-    if isinstance(rate, str):
-        if not rate.startswith("lin_"):
-            raise HyperparameterError(f"{path}: [{env_id}] learning_rate {rate!r}: a number or 'lin_<initial value>'")
-        initial = float(parse_python_literal(rate[4:], f"{path}: [{env_id}] learning_rate"))
-        entry["learning_rate"] = LinearSchedule(initial, 0.0, 1.0)
+    if "learning_rate" in entry:
+        entry["learning_rate"] = learning_rate_schedule(entry["learning_rate"], f"{path}: [{env_id}] learning_rate")
     for key in ("train_freq",):
         if isinstance(entry.get(key), list):
             entry[key] = tuple(entry[key])

@@ -5,7 +5,13 @@ from stable_baselines3 import DDPG, DQN, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 from torch import nn
 
-from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs, parse_python_literal, read_zoo_file
+from sb3_skilltree.hyperparams import (
+    HyperparameterError,
+    algorithm_kwargs,
+    learning_rate_schedule,
+    parse_python_literal,
+    read_zoo_file,
+)
 
 ZOO = Path(__file__).resolve().parents[1] / "zoo_hyperparams"
 COURSES = [
@@ -73,3 +79,15 @@ def test_linear_schedule(tmp_path):
     path.write_text("Pendulum-v1:\n  learning_rate: lin_1e-3\n")
     kwargs, _ = algorithm_kwargs(DDPG, "Pendulum-v1", path)
     assert kwargs["learning_rate"](1.0) == pytest.approx(1e-3) and kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
+
+
+def test_learning_rate_schedule_values():
+    assert learning_rate_schedule(3e-4) == 3e-4
+    schedule = learning_rate_schedule("lin_2e-3")
+    assert schedule(1.0) == pytest.approx(2e-3) and schedule(0.25) == pytest.approx(5e-4) and schedule(0.0) == 0.0
+
+
+@pytest.mark.parametrize("rate", ["cos_1e-3", "lin_", "lin_-1e-3", "lin_0", "lin_True", "lin_[1]", "lin_abc"])
+def test_learning_rate_schedule_bad(rate):
+    with pytest.raises(HyperparameterError, match=r"naf\.yml: \[X\] learning_rate"):
+        learning_rate_schedule(rate, "naf.yml: [X] learning_rate")
