@@ -48,7 +48,7 @@ from sb3_skilltree.naf import NAF
 
 ALGOS: dict[str, Any] = {"naf": NAF, "ddpg": DDPG}
 REPO_ROOT = Path(__file__).resolve().parents[1]
-FIELDS = ["env", "algo", "seed", "timesteps", "mean_return", "std_return", "wall_time_s"]
+FIELDS = ["env", "algo", "seed", "timesteps", "mean_return", "std_return", "wall_time_s", "saturated"]
 
 
 def hyperparams_file(algo: str) -> Path:
@@ -141,7 +141,9 @@ def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, A
 
 class CurveCallback(BaseCallback):
     """
-    Evaluate the deterministic policy every ``interval`` environment steps and keep the returns.
+    Evaluate the deterministic policy every ``interval`` environment steps and keep the returns, and the
+    fraction of action entries at the bounds (``|a| > 0.99`` in the scaled space [-1, 1]): a policy stuck there
+    (e.g. a NAF mu(x) in tanh's flat tails) shows up as a fraction near 1.
 
     :param eval_env: Environment to evaluate on (separate from the training one)
     :param interval: Environment steps between evaluations
@@ -153,15 +155,28 @@ class CurveCallback(BaseCallback):
         self.eval_env = eval_env
         self.interval = interval
         self.n_episodes = n_episodes
-        self.curve: list[tuple[int, float, float]] = []
+        self.curve: list[tuple[int, float, float, float]] = []
 
     def _on_step(self) -> bool:
         if self.num_timesteps % self.interval == 0:
+            saturated: list[float] = []
+
+            def record_saturation(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
+                if locals_["i"] == 0:  # one entry per vectorized step (i runs over the envs)
+                    scaled = self.model.policy.scale_action(np.asarray(locals_["actions"]))
+                    saturated.append(float(np.mean(np.abs(scaled) > 0.99)))
+
             returns, _ = evaluate_policy(
-                self.model, self.eval_env, n_eval_episodes=self.n_episodes, deterministic=True, return_episode_rewards=True
+                self.model,
+                self.eval_env,
+                n_eval_episodes=self.n_episodes,
+                deterministic=True,
+                return_episode_rewards=True,
+                callback=record_saturation,
             )
-            self.curve.append((self.num_timesteps, float(np.mean(returns)), float(np.std(returns))))
-            print(f"  step {self.num_timesteps:>8d}: return {np.mean(returns):9.1f}", flush=True)
+            fraction = float(np.mean(saturated))
+            self.curve.append((self.num_timesteps, float(np.mean(returns)), float(np.std(returns)), fraction))
+            print(f"  step {self.num_timesteps:>8d}: return {np.mean(returns):9.1f}  saturated {fraction:5.1%}", flush=True)
         return True
 
 
@@ -192,8 +207,8 @@ def run_one(args: argparse.Namespace, algo: str, seed: int) -> Path:
     with open(out, "w", newline="") as file:
         writer = csv.writer(file)
         writer.writerow(FIELDS)
-        for step, mean, std in callback.curve:
-            writer.writerow([args.env, algo, seed, step, f"{mean:.2f}", f"{std:.2f}", f"{wall:.0f}"])
+        for step, mean, std, fraction in callback.curve:
+            writer.writerow([args.env, algo, seed, step, f"{mean:.2f}", f"{std:.2f}", f"{wall:.0f}", f"{fraction:.4f}"])
     final = callback.curve[-1][1] if callback.curve else float("nan")
     print(f"[{algo} seed={seed}] done in {wall:.0f}s, last eval return {final:.1f} -> {out}", flush=True)
     return out

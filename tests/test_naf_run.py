@@ -88,6 +88,8 @@ class NaNRewardWrapper(gym.Wrapper):
         {"exploration_noise": "P", "exploration_noise_scale": 0.0},
         {"loss_type": "huber"},
         {"loss_type": "mse", "max_grad_norm": 1.0},
+        {"mu_regularization": 1e-3},
+        {"mu_regularization": 1e-3, "policy_kwargs": dict(net_arch=[16], n_critics=2)},
         {"learning_rate": LinearSchedule(1e-3, 1e-5, 1.0)},
         {"learning_rate": lambda progress: 1e-3 * progress},
         {"train_freq": (1, "episode"), "gradient_steps": -1},
@@ -191,11 +193,47 @@ def test_logged_train_keys(tmp_path: Path) -> None:
     model.logger.close()
     lines = (tmp_path / "progress.csv").read_text().splitlines()
     header, last = lines[0].split(","), lines[-1].split(",")
-    for key in ("train/loss", "train/value_mean", "train/advantage_mean", "train/log_det_P", "train/learning_rate"):
+    keys = ("train/loss", "train/value_mean", "train/advantage_mean", "train/log_det_P", "train/mu_saturated")
+    for key in (*keys, "train/learning_rate"):
         assert key in header
         value = float(last[header.index(key)])
         assert math.isfinite(value)
     assert float(last[header.index("train/advantage_mean")]) <= 0
+    assert 0.0 <= float(last[header.index("train/mu_saturated")]) <= 1.0
+
+
+def _saturated_model(mu_regularization: float) -> NAF:
+    """A model whose mu(x) sits deep in tanh's tail (pre-tanh output ~8) for every state."""
+    model = NAF("MlpPolicy", "Pendulum-v1", learning_rate=1e-2, mu_regularization=mu_regularization, **FAST)
+    model.learn(total_timesteps=200)
+    with th.no_grad():
+        model.naf_net.mu_net.weight.zero_()
+        model.naf_net.mu_net.bias.fill_(8.0)
+    return model
+
+
+def _mean_pre_tanh(model: NAF) -> float:
+    obs = th.as_tensor(model.replay_buffer.observations[: model.replay_buffer.pos, 0])  # type: ignore[union-attr]
+    actions = th.zeros(len(obs), 1)
+    with th.no_grad():
+        return float(model.naf_net.evaluate(obs, actions).mu_pre_tanh.abs().mean())
+
+
+def test_mu_regularization_pulls_mu_out_of_the_tanh_tail(tmp_path: Path) -> None:
+    # Without the penalty the regression leaves a saturated mu where it is (tanh's slope is ~4e-7 at 8); with it,
+    # the pre-tanh output shrinks. train/mu_saturated reports the saturation.
+    plain, penalised = _saturated_model(0.0), _saturated_model(1.0)
+    penalised.set_logger(configure(str(tmp_path), ["csv"]))
+    start = _mean_pre_tanh(plain)
+    assert start == pytest.approx(8.0) and _mean_pre_tanh(penalised) == pytest.approx(8.0)
+    plain.train(gradient_steps=50, batch_size=32)
+    penalised.train(gradient_steps=1, batch_size=32)
+    penalised.logger.dump(0)
+    lines = (tmp_path / "progress.csv").read_text().splitlines()
+    assert float(lines[-1].split(",")[lines[0].split(",").index("train/mu_saturated")]) == 1.0
+    penalised.train(gradient_steps=49, batch_size=32)
+    assert _mean_pre_tanh(plain) > 7.5
+    assert _mean_pre_tanh(penalised) < 4.0
 
 
 def test_predict_deterministic_is_greedy_mu() -> None:
@@ -240,6 +278,9 @@ def test_unbounded_action_space_is_rejected() -> None:
         ({"exploration_noise": "Q"}, "exploration_noise"),
         ({"loss_type": "l1"}, "loss_type"),
         ({"max_grad_norm": 0.0}, "max_grad_norm"),
+        ({"mu_regularization": -1e-3}, "mu_regularization"),
+        ({"mu_regularization": math.nan}, "mu_regularization"),
+        ({"mu_regularization": math.inf}, "mu_regularization"),
         ({"learning_rate": -1e-3}, "learning_rate"),
     ],
 )
@@ -260,6 +301,8 @@ def test_wrong_types_raise_type_error() -> None:
         NAF("MlpPolicy", "Pendulum-v1", batch_size=32.5)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="learning_rate"):
         NAF("MlpPolicy", "Pendulum-v1", learning_rate="3e-4")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="mu_regularization"):
+        NAF("MlpPolicy", "Pendulum-v1", mu_regularization="1e-3")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="NAFPolicy"):
         NAF(TD3Policy, "Pendulum-v1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="Unknown NAF policy"):

@@ -22,6 +22,8 @@ SelfNAF = TypeVar("SelfNAF", bound="NAF")
 EXPLORATION_NOISES = (None, "P")
 LOSS_TYPES = ("mse", "huber")
 INT_ARGUMENTS = ("buffer_size", "batch_size", "learning_starts", "gradient_steps", "n_steps")
+#: |mu| above this counts as saturated in ``train/mu_saturated`` (tanh's slope there is below 0.02)
+MU_SATURATION = 0.99
 
 
 def _check_action_space(action_space: spaces.Space) -> None:
@@ -71,6 +73,10 @@ def _check_hyperparameters(**kwargs: Any) -> None:
         ("loss_type", kwargs["loss_type"] in LOSS_TYPES, f"one of {LOSS_TYPES}"),
         ("max_grad_norm", kwargs["max_grad_norm"] is None or kwargs["max_grad_norm"] > 0, "None or > 0"),
     ]
+    mu_regularization = kwargs["mu_regularization"]
+    if isinstance(mu_regularization, bool) or not isinstance(mu_regularization, int | float):
+        raise TypeError(f"`mu_regularization` must be a float, got {mu_regularization!r}")
+    checks.append(("mu_regularization", math.isfinite(mu_regularization) and mu_regularization >= 0, ">= 0 and finite"))
     learning_rate = kwargs["learning_rate"]
     if not callable(learning_rate):
         if isinstance(learning_rate, bool) or not isinstance(learning_rate, int | float):
@@ -117,6 +123,8 @@ class NAF(OffPolicyAlgorithm):
     :param exploration_noise_scale: The scale c of the NAF-P covariance (>= 0)
     :param loss_type: ``"mse"`` (the paper) or ``"huber"`` (smooth L1) regression loss on the Bellman target
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
+    :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs added to the loss (0: none,
+        as in the paper). It keeps mu(x) out of tanh's flat tails, where the regression barely moves it.
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
@@ -158,6 +166,7 @@ class NAF(OffPolicyAlgorithm):
         exploration_noise_scale: float = 0.1,
         loss_type: str = "mse",
         max_grad_norm: float | None = None,
+        mu_regularization: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -179,6 +188,7 @@ class NAF(OffPolicyAlgorithm):
             exploration_noise_scale=exploration_noise_scale,
             loss_type=loss_type,
             max_grad_norm=max_grad_norm,
+            mu_regularization=mu_regularization,
         )
         buffer_size, batch_size, learning_starts = int(buffer_size), int(batch_size), int(learning_starts)
         gradient_steps, n_steps = int(gradient_steps), int(n_steps)
@@ -219,6 +229,7 @@ class NAF(OffPolicyAlgorithm):
         self.exploration_noise_scale = float(exploration_noise_scale)
         self.loss_type = loss_type
         self.max_grad_norm = max_grad_norm
+        self.mu_regularization = float(mu_regularization)
 
         if _init_setup_model:
             self._setup_model()
@@ -323,15 +334,19 @@ class NAF(OffPolicyAlgorithm):
                     next_values = th.minimum(next_values, twin_target.value(replay_data.next_observations))
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
 
-            # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T
-            output = self.naf_net.evaluate(replay_data.observations, replay_data.actions)
-            # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version
+            # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T,
+            # for the network that acts and for every twin (n_critics > 1)
+            outputs = [net.evaluate(replay_data.observations, replay_data.actions) for net in self.policy.online_nets()]
+            output = outputs[0]
+            # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version; every twin network
+            # regresses on the same target
             loss = self._regression_loss(output.q_values, target_q_values)
-            # Every twin network regresses on the same target
-            for twin in self.policy.online_nets()[1:]:
-                loss = loss + self._regression_loss(
-                    twin.evaluate(replay_data.observations, replay_data.actions).q_values, target_q_values
-                )
+            for twin_output in outputs[1:]:
+                loss = loss + self._regression_loss(twin_output.q_values, target_q_values)
+            # Optional (not in the paper): lambda * mean(pre-tanh mu^2), so mu(x) is not left in tanh's flat tails
+            if self.mu_regularization > 0:
+                for net_output in outputs:
+                    loss = loss + self.mu_regularization * net_output.mu_pre_tanh.square().mean()
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
             if not th.isfinite(loss):
@@ -358,6 +373,7 @@ class NAF(OffPolicyAlgorithm):
                         output.values.detach().mean(),
                         output.advantages.detach().mean(),
                         output.log_det.detach().mean(),
+                        (th.tanh(output.mu_pre_tanh.detach()).abs() > MU_SATURATION).float().mean(),
                     )
                 )
             )
@@ -372,6 +388,7 @@ class NAF(OffPolicyAlgorithm):
         self.logger.record("train/value_mean", float(means[1]))
         self.logger.record("train/advantage_mean", float(means[2]))
         self.logger.record("train/log_det_P", float(means[3]))
+        self.logger.record("train/mu_saturated", float(means[4]))
 
     def learn(
         self: SelfNAF,

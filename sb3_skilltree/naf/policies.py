@@ -22,12 +22,14 @@ class NAFOutput(NamedTuple):
     :param values: V(x), shape (batch, 1)
     :param advantages: A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), shape (batch, 1)
     :param log_det: log det P(x), shape (batch,)
+    :param mu_pre_tanh: mu(x) before the ``tanh`` squashing, shape (batch, action_dim)
     """
 
     q_values: th.Tensor
     values: th.Tensor
     advantages: th.Tensor
     log_det: th.Tensor
+    mu_pre_tanh: th.Tensor
 
 
 def build_mlp(input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool) -> nn.Sequential:
@@ -178,11 +180,12 @@ class NAFNetwork(BasePolicy):
         latent = self._latent(obs)
         values = self.value_net(latent)
         chol, log_diag = self._cholesky(latent)
-        delta = actions - self._mu(latent)
+        mu_pre_tanh = self.mu_net(latent)
+        delta = actions - th.tanh(mu_pre_tanh)
         # (u - mu)^T L is the row vector (L^T (u - mu))^T
         projected = th.bmm(delta.unsqueeze(1), chol).squeeze(1)
         advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
-        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1))
+        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_pre_tanh)
 
     def mu_and_cholesky(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
