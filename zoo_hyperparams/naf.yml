@@ -43,6 +43,8 @@ default: &cheetah-defaults
 # 4207, with I = 1 3716, batch norm at [256, 256] 3065, without it 431 (docs/naf.md). Rounds 6-10 there change
 # one value each from the unscaled setting (tau, noise scale and type, n_critics, lr both ways, separate heads,
 # Huber loss, learning_starts, batch, max_grad_norm), none better; rounds 11-12 try scales 0.3, 0.1, 0.05, 0.03.
+# Rounds 13-14 (from this entry): gradient_steps 3 gave 1896 (seeds -595, 5293, 990: mu saturated at the bounds), and
+# with mu_regularization 1e-3 4010 on seeds 0-1 (no saturation, slower), 1e-4 did not stop the saturation.
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
