@@ -44,7 +44,8 @@ default: &cheetah-defaults
 # one value each from the unscaled setting (tau, noise scale and type, n_critics, lr both ways, separate heads,
 # Huber loss, learning_starts, batch, max_grad_norm), none better; rounds 11-12 try scales 0.3, 0.1, 0.05, 0.03.
 # Rounds 13-14 (from this entry): gradient_steps 3 gave 1896 (seeds -595, 5293, 990: mu saturated at the bounds), and
-# with mu_regularization 1e-3 4010 on seeds 0-1 (no saturation, slower), 1e-4 did not stop the saturation.
+# with mu_regularization 1e-3 2475 (3556, 4464, -597: slower, and seed 2 saturated too), 1e-4 saturated on seed 1;
+# 1e-3 with this entry's I = 2 gave 3462 on seed 0 (4666 without).
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:

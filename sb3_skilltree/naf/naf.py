@@ -124,7 +124,7 @@ class NAF(OffPolicyAlgorithm):
     :param loss_type: ``"mse"`` (the paper) or ``"huber"`` (smooth L1) regression loss on the Bellman target
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
     :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs added to the loss (0: none,
-        as in the paper). It keeps mu(x) out of tanh's flat tails, where the regression barely moves it.
+        as in the paper). It pulls mu(x) away from tanh's flat tails, where the regression barely moves it.
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
