@@ -45,6 +45,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from sb3_skilltree.hyperparams import learning_rate_schedule, parse_python_literal
 from sb3_skilltree.naf import NAF
+from sb3_skilltree.naf.naf import MU_SATURATION
 
 ALGOS: dict[str, Any] = {"naf": NAF, "ddpg": DDPG}
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -142,7 +143,7 @@ def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, A
 class CurveCallback(BaseCallback):
     """
     Evaluate the deterministic policy every ``interval`` environment steps and keep the returns, and the
-    fraction of action entries at the bounds (``|a| > 0.99`` in the scaled space [-1, 1]): a policy stuck there
+    fraction of action entries at the bounds (``|a| > MU_SATURATION``, 0.99, in the scaled space [-1, 1]): a policy stuck there
     (e.g. a NAF mu(x) in tanh's flat tails) shows up as a fraction near 1.
 
     :param eval_env: Environment to evaluate on (separate from the training one)
@@ -164,7 +165,7 @@ class CurveCallback(BaseCallback):
             def record_saturation(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
                 if locals_["i"] == 0:  # one entry per vectorized step (i runs over the envs)
                     scaled = self.model.policy.scale_action(np.asarray(locals_["actions"]))
-                    saturated.append(float(np.mean(np.abs(scaled) > 0.99)))
+                    saturated.append(float(np.mean(np.abs(scaled) > MU_SATURATION)))
 
             returns, _ = evaluate_policy(
                 self.model,
