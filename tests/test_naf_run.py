@@ -90,6 +90,7 @@ class NaNRewardWrapper(gym.Wrapper):
         {"loss_type": "mse", "max_grad_norm": 1.0},
         {"mu_regularization": 1e-3},
         {"mu_regularization": 1e-3, "policy_kwargs": dict(net_arch=[16], n_critics=2)},
+        {"mu_regularization": 1.0, "mu_regularization_threshold": 0.96},
         {"learning_rate": LinearSchedule(1e-3, 1e-5, 1.0)},
         {"learning_rate": lambda progress: 1e-3 * progress},
         {"train_freq": (1, "episode"), "gradient_steps": -1},
@@ -202,13 +203,15 @@ def test_logged_train_keys(tmp_path: Path) -> None:
     assert 0.0 <= float(last[header.index("train/mu_saturated")]) <= 1.0
 
 
-def _saturated_model(mu_regularization: float) -> NAF:
-    """A model whose mu(x) sits deep in tanh's tail (pre-tanh output ~8) for every state."""
-    model = NAF("MlpPolicy", "Pendulum-v1", learning_rate=1e-2, mu_regularization=mu_regularization, **FAST)
+def _saturated_model(mu_regularization: float, threshold: float = 0.0, pre_tanh: float = 8.0) -> NAF:
+    """A model whose mu(x) sits at the same pre-tanh output (~8: deep in tanh's tail) for every state."""
+    model = NAF("MlpPolicy", "Pendulum-v1", learning_rate=1e-2, **FAST)
     model.learn(total_timesteps=200)
+    # The penalty is set after the warm-up, so that models with different penalties share the same weights here
+    model.mu_regularization, model.mu_regularization_threshold = mu_regularization, threshold
     with th.no_grad():
         model.naf_net.mu_net.weight.zero_()
-        model.naf_net.mu_net.bias.fill_(8.0)
+        model.naf_net.mu_net.bias.fill_(pre_tanh)
     return model
 
 
@@ -219,10 +222,12 @@ def _mean_pre_tanh(model: NAF) -> float:
         return float(model.naf_net.evaluate(obs, actions).mu_pre_tanh.abs().mean())
 
 
-def test_mu_regularization_pulls_mu_out_of_the_tanh_tail(tmp_path: Path) -> None:
-    # Without the penalty the regression leaves a saturated mu where it is (tanh's slope is ~4e-7 at 8); with it,
-    # the pre-tanh output shrinks. train/mu_saturated reports the saturation.
-    plain, penalised = _saturated_model(0.0), _saturated_model(1.0)
+@pytest.mark.parametrize("threshold", [0.0, 0.96])
+def test_mu_regularization_pulls_mu_out_of_the_tanh_tail(tmp_path: Path, threshold: float) -> None:
+    # Without the penalty the regression leaves a saturated mu where it is (tanh's slope is ~4e-7 at 8); with it
+    # (on every output, or only beyond atanh(0.96) = 1.95), the pre-tanh output shrinks. train/mu_saturated reports
+    # the saturation.
+    plain, penalised = _saturated_model(0.0), _saturated_model(1.0, threshold)
     penalised.set_logger(configure(str(tmp_path), ["csv"]))
     start = _mean_pre_tanh(plain)
     assert start == pytest.approx(8.0) and _mean_pre_tanh(penalised) == pytest.approx(8.0)
@@ -234,6 +239,23 @@ def test_mu_regularization_pulls_mu_out_of_the_tanh_tail(tmp_path: Path) -> None
     penalised.train(gradient_steps=49, batch_size=32)
     assert _mean_pre_tanh(plain) > 7.5
     assert _mean_pre_tanh(penalised) < 4.0
+
+
+def test_mu_regularization_threshold_leaves_mu_inside_it_alone() -> None:
+    # A pre-tanh output of 0.5 is inside atanh(0.96) = 1.95: the tail-only penalty adds nothing, so the updates are
+    # exactly those without a penalty; plain L2 (threshold 0) changes them. The three models are built and warmed up
+    # alike (seed 0), and reseeding before each train() makes them draw the same minibatches.
+    plain, tail_only, l2 = (
+        _saturated_model(0.0, pre_tanh=0.5),
+        _saturated_model(1.0, 0.96, 0.5),
+        _saturated_model(1.0, 0.0, 0.5),
+    )
+    for model in (plain, tail_only, l2):
+        np.random.seed(0)
+        model.train(gradient_steps=5, batch_size=32)
+    pairs = list(zip(plain.policy.parameters(), tail_only.policy.parameters(), l2.policy.parameters(), strict=True))
+    assert all(th.equal(a, b) for a, b, _ in pairs)
+    assert not all(th.equal(a, c) for a, _, c in pairs)
 
 
 def test_predict_deterministic_is_greedy_mu() -> None:
@@ -281,6 +303,9 @@ def test_unbounded_action_space_is_rejected() -> None:
         ({"mu_regularization": -1e-3}, "mu_regularization"),
         ({"mu_regularization": math.nan}, "mu_regularization"),
         ({"mu_regularization": math.inf}, "mu_regularization"),
+        ({"mu_regularization_threshold": 1.0}, "mu_regularization_threshold"),
+        ({"mu_regularization_threshold": -0.1}, "mu_regularization_threshold"),
+        ({"mu_regularization_threshold": math.nan}, "mu_regularization_threshold"),
         ({"learning_rate": -1e-3}, "learning_rate"),
     ],
 )
@@ -303,6 +328,8 @@ def test_wrong_types_raise_type_error() -> None:
         NAF("MlpPolicy", "Pendulum-v1", learning_rate="3e-4")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="mu_regularization"):
         NAF("MlpPolicy", "Pendulum-v1", mu_regularization="1e-3")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="mu_regularization_threshold"):
+        NAF("MlpPolicy", "Pendulum-v1", mu_regularization_threshold="0.96")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="NAFPolicy"):
         NAF(TD3Policy, "Pendulum-v1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="Unknown NAF policy"):

@@ -73,10 +73,12 @@ def _check_hyperparameters(**kwargs: Any) -> None:
         ("loss_type", kwargs["loss_type"] in LOSS_TYPES, f"one of {LOSS_TYPES}"),
         ("max_grad_norm", kwargs["max_grad_norm"] is None or kwargs["max_grad_norm"] > 0, "None or > 0"),
     ]
+    for name in ("mu_regularization", "mu_regularization_threshold"):
+        if isinstance(kwargs[name], bool) or not isinstance(kwargs[name], int | float):
+            raise TypeError(f"`{name}` must be a float, got {kwargs[name]!r}")
     mu_regularization = kwargs["mu_regularization"]
-    if isinstance(mu_regularization, bool) or not isinstance(mu_regularization, int | float):
-        raise TypeError(f"`mu_regularization` must be a float, got {mu_regularization!r}")
     checks.append(("mu_regularization", math.isfinite(mu_regularization) and mu_regularization >= 0, ">= 0 and finite"))
+    checks.append(("mu_regularization_threshold", 0.0 <= kwargs["mu_regularization_threshold"] < 1.0, "in [0, 1)"))
     learning_rate = kwargs["learning_rate"]
     if not callable(learning_rate):
         if isinstance(learning_rate, bool) or not isinstance(learning_rate, int | float):
@@ -125,6 +127,9 @@ class NAF(OffPolicyAlgorithm):
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
     :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs added to the loss (0: none,
         as in the paper). It pulls mu(x) away from tanh's flat tails, where the regression barely moves it.
+    :param mu_regularization_threshold: Where the penalty starts, as a magnitude of mu(x) in [0, 1): only the part of
+        a pre-``tanh`` output beyond ``atanh(threshold)`` is penalised, ``lambda * mean(relu(|m| - atanh(t))^2)``.
+        0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96].
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
@@ -167,6 +172,7 @@ class NAF(OffPolicyAlgorithm):
         loss_type: str = "mse",
         max_grad_norm: float | None = None,
         mu_regularization: float = 0.0,
+        mu_regularization_threshold: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -189,6 +195,7 @@ class NAF(OffPolicyAlgorithm):
             loss_type=loss_type,
             max_grad_norm=max_grad_norm,
             mu_regularization=mu_regularization,
+            mu_regularization_threshold=mu_regularization_threshold,
         )
         buffer_size, batch_size, learning_starts = int(buffer_size), int(batch_size), int(learning_starts)
         gradient_steps, n_steps = int(gradient_steps), int(n_steps)
@@ -230,6 +237,7 @@ class NAF(OffPolicyAlgorithm):
         self.loss_type = loss_type
         self.max_grad_norm = max_grad_norm
         self.mu_regularization = float(mu_regularization)
+        self.mu_regularization_threshold = float(mu_regularization_threshold)
 
         if _init_setup_model:
             self._setup_model()
@@ -343,10 +351,13 @@ class NAF(OffPolicyAlgorithm):
             loss = self._regression_loss(output.q_values, target_q_values)
             for twin_output in outputs[1:]:
                 loss = loss + self._regression_loss(twin_output.q_values, target_q_values)
-            # Optional (not in the paper): lambda * mean(pre-tanh mu^2), so mu(x) is not left in tanh's flat tails
+            # Optional (not in the paper): lambda * mean(relu(|m| - atanh(t))^2) on the pre-tanh mu = m (plain L2 for
+            # t = 0), so mu(x) is not left in tanh's flat tails
             if self.mu_regularization > 0:
+                start = math.atanh(self.mu_regularization_threshold)
                 for net_output in outputs:
-                    loss = loss + self.mu_regularization * net_output.mu_pre_tanh.square().mean()
+                    overshoot = th.relu(net_output.mu_pre_tanh.abs() - start)
+                    loss = loss + self.mu_regularization * overshoot.square().mean()
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
             if not th.isfinite(loss):
