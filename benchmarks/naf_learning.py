@@ -20,7 +20,9 @@ Examples::
     python benchmarks/naf_learning.py --env Pendulum-v1 --plot-only --out /tmp/naf_results
 
 An ``env_wrapper`` entry (in the YAML or as an override) wraps the training and evaluation envs outside
-``Monitor``, as rl-zoo3 does, so the returns reported stay those of the unwrapped task.
+``Monitor``, as rl-zoo3 does, so the returns reported stay those of the unwrapped task. ``--diagnose`` (NAF) also
+prints, at each evaluation, the share of mu at the bounds on replay states with batch norm in eval and in train mode
+(``mu_saturation_report``); it draws from its own generator, so the run's curve is the same with or without it.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import csv
 import glob
 import os
 import time
+from copy import deepcopy
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -149,13 +152,17 @@ class CurveCallback(BaseCallback):
     :param eval_env: Environment to evaluate on (separate from the training one)
     :param interval: Environment steps between evaluations
     :param n_episodes: Episodes per evaluation
+    :param diagnose: NAF only: also print where ``mu`` saturates, see ``mu_saturation_report``
     """
 
-    def __init__(self, eval_env: gym.Env, interval: int, n_episodes: int):
+    def __init__(self, eval_env: gym.Env, interval: int, n_episodes: int, diagnose: bool = False):
         super().__init__()
         self.eval_env = eval_env
         self.interval = interval
         self.n_episodes = n_episodes
+        self.diagnose = diagnose
+        # Its own generator, so that the diagnosis leaves the run's random streams (and so its curve) as they are
+        self.rng = np.random.default_rng(0)
         self.curve: list[tuple[int, float, float, float]] = []
 
     def _on_step(self) -> bool:
@@ -178,7 +185,38 @@ class CurveCallback(BaseCallback):
             fraction = float(np.mean(saturated))
             self.curve.append((self.num_timesteps, float(np.mean(returns)), float(np.std(returns)), fraction))
             print(f"  step {self.num_timesteps:>8d}: return {np.mean(returns):9.1f}  saturated {fraction:5.1%}", flush=True)
+            if self.diagnose:
+                print(f"             mu saturated {mu_saturation_report(self.model, self.rng)}", flush=True)
         return True
+
+
+def mu_saturation_report(model: NAF, rng: np.random.Generator, batch_size: int = 256) -> str:
+    """
+    Where NAF's mu(x) sits at the bounds: the fraction of ``|mu| > MU_SATURATION`` on a uniform replay sample (what
+    training regresses on) and on the latest ``batch_size`` replay states (what the policy visits now), each with
+    batch norm in eval mode (running statistics: how the policy acts) and in train mode (the minibatch's statistics:
+    what the loss and ``mu_regularization`` see). The train-mode pass runs on a copy, so the running statistics of the
+    model are not touched.
+
+    :param model: A NAF model with a filled replay buffer
+    :param rng: Generator for the replay sample
+    :param batch_size: States per sample
+    :return: One line, e.g. ``replay eval 0.0% train 0.0% | latest eval 41.0% train 2.0%``
+    """
+    buffer = model.replay_buffer
+    assert buffer is not None
+    size = buffer.buffer_size if buffer.full else buffer.pos
+    latest = (buffer.pos - 1 - np.arange(min(batch_size, size))) % buffer.buffer_size
+    samples = {"replay": rng.integers(0, size, batch_size), "latest": latest}
+    model.policy.set_training_mode(False)
+    copy = deepcopy(model.naf_net).train()
+    parts = []
+    for name, indices in samples.items():
+        obs = th.as_tensor(buffer.observations[indices, 0], device=model.device)
+        with th.no_grad():
+            fractions = [float((net(obs).abs() > MU_SATURATION).float().mean()) for net in (model.naf_net, copy)]
+        parts.append(f"{name} eval {fractions[0]:5.1%} train {fractions[1]:5.1%}")
+    return " | ".join(parts)
 
 
 def run_one(args: argparse.Namespace, algo: str, seed: int) -> Path:
@@ -198,7 +236,7 @@ def run_one(args: argparse.Namespace, algo: str, seed: int) -> Path:
     policy, kwargs = to_kwargs(params, int(np.prod(env.action_space.shape)))
     print(f"[{algo} seed={seed}] {args.env} {args.steps} steps, hyperparameters: {params}", flush=True)
     model = ALGOS[algo](policy, env, seed=seed, verbose=0, device="cpu", **kwargs)
-    callback = CurveCallback(eval_env, args.eval_interval, args.eval_episodes)
+    callback = CurveCallback(eval_env, args.eval_interval, args.eval_episodes, diagnose=args.diagnose and algo == "naf")
     start = time.perf_counter()
     model.learn(args.steps, callback=callback)
     wall = time.perf_counter() - start
@@ -287,6 +325,7 @@ def main() -> None:
     parser.add_argument("--out", default="naf_results", help="Output folder for CSVs and the PNG")
     parser.add_argument("--override", nargs="+", action="extend", default=[], help="Overrides: algo:key=value (repeatable)")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    parser.add_argument("--diagnose", action="store_true", help="NAF: print where mu saturates (batch norm eval/train)")
     parser.add_argument("--plot-only", action="store_true", help="Only rebuild the combined CSV and the plot")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
