@@ -32,8 +32,8 @@ import csv
 import glob
 import os
 import time
-from copy import deepcopy
 from collections.abc import Callable
+from copy import deepcopy
 from pathlib import Path
 from typing import Any
 
@@ -204,7 +204,8 @@ def mu_saturation_report(model: NAF, rng: np.random.Generator, batch_size: int =
     :return: One line, e.g. ``replay eval 0.0% train 0.0% | latest eval 41.0% train 2.0%``
     """
     buffer = model.replay_buffer
-    assert buffer is not None
+    if buffer is None or isinstance(buffer.observations, dict):
+        raise ValueError("--diagnose needs a NAF model with a replay buffer of Box observations")
     size = buffer.buffer_size if buffer.full else buffer.pos
     latest = (buffer.pos - 1 - np.arange(min(batch_size, size))) % buffer.buffer_size
     samples = {"replay": rng.integers(0, size, batch_size), "latest": latest}

@@ -46,6 +46,8 @@ default: &cheetah-defaults
 # Rounds 13-14 (from this entry): gradient_steps 3 gave 1896 (seeds -595, 5293, 990: mu saturated at the bounds), and
 # with mu_regularization 1e-3 2475 (3556, 4464, -597: slower, and seed 2 saturated too), 1e-4 saturated on seed 1;
 # 1e-3 with this entry's I = 2 gave 3462 on seed 0 (4666 without).
+# Round 15: gradient_steps 3 with the penalty on the tail only (mu_regularization 1.0, mu_regularization_threshold
+# 0.96) gave 2427 (3785, -591, 4088: seeds 0 and 2 stayed off the bounds, seed 1 saturated).
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
