@@ -325,6 +325,8 @@ class NAF(OffPolicyAlgorithm):
         # Update learning rate according to lr schedule
         self._update_learning_rate(self.policy.optimizer)
 
+        # Pre-tanh value where the optional mu penalty starts (0 for plain L2), fixed for the whole call
+        penalty_start = math.atanh(self.mu_regularization_threshold)
         # Per-step statistics stay on the device; they are read once after the loop (no sync per step)
         stats = []
         for step in range(gradient_steps):
@@ -354,9 +356,8 @@ class NAF(OffPolicyAlgorithm):
             # Optional (not in the paper): lambda * mean(relu(|m| - atanh(t))^2) on the pre-tanh mu = m (plain L2 for
             # t = 0), so mu(x) is not left in tanh's flat tails
             if self.mu_regularization > 0:
-                start = math.atanh(self.mu_regularization_threshold)
                 for net_output in outputs:
-                    overshoot = th.relu(net_output.mu_pre_tanh.abs() - start)
+                    overshoot = th.relu(net_output.mu_pre_tanh.abs() - penalty_start)
                     loss = loss + self.mu_regularization * overshoot.square().mean()
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
