@@ -165,13 +165,28 @@ def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist() -> None:
     assert policy.naf_net.training and not policy.naf_net_target.training
 
 
+def test_layer_norm_does_not_depend_on_the_batch_or_the_mode() -> None:
+    policy = make_policy(3, 2, layer_norm=True)
+    assert not any(isinstance(m, th.nn.BatchNorm1d) for m in policy.modules())
+    assert all("running_" not in name for name, _ in policy.naf_net.named_buffers())
+    obs = th.randn(8, 3)
+    with th.no_grad():
+        eval_mu = policy.naf_net(obs)
+        policy.set_training_mode(True)
+        train_mu = policy.naf_net(obs)
+        single_mu = policy.naf_net(obs[:1])
+    th.testing.assert_close(eval_mu, train_mu)
+    th.testing.assert_close(eval_mu[:1], single_mu)
+
+
 def test_multi_input_policy_uses_combined_extractor() -> None:
     obs_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,)), "b": spaces.Box(-1, 1, (3,))})
-    policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8])
+    policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], layer_norm=True)
     obs = {"a": th.zeros(4, 2), "b": th.ones(4, 3)}
     with th.no_grad():
         assert policy.naf_net(obs).shape == (4, 2)
     assert type(policy.naf_net.features_extractor).__name__ == "CombinedExtractor"
+    assert policy.layer_norm and any(isinstance(m, th.nn.LayerNorm) for m in policy.naf_net.modules())
 
 
 def test_policy_rejects_bad_arguments() -> None:
@@ -182,6 +197,9 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[16, -1])
     with pytest.raises(ValueError, match="max_log_diag"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), max_log_diag=0.0)
+    for name in ("batch_norm", "layer_norm", "share_trunk"):
+        with pytest.raises(TypeError, match=f"`{name}` must be a bool"):
+            NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), **{name: "yes"})  # type: ignore[arg-type]
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="n_critics"):
             NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]

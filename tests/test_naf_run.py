@@ -115,13 +115,19 @@ def test_run_options(kwargs: dict) -> None:
 
 @pytest.mark.parametrize("share_trunk", [True, False])
 @pytest.mark.parametrize("batch_norm", [True, False])
-def test_run_network_variants(share_trunk: bool, batch_norm: bool) -> None:
-    policy_kwargs = dict(net_arch=[16, 16], share_trunk=share_trunk, batch_norm=batch_norm)
+@pytest.mark.parametrize("layer_norm", [True, False])
+def test_run_network_variants(share_trunk: bool, batch_norm: bool, layer_norm: bool) -> None:
+    policy_kwargs = dict(net_arch=[16, 16], share_trunk=share_trunk, batch_norm=batch_norm, layer_norm=layer_norm)
     model = NAF(MlpPolicy, "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs})
     model.learn(total_timesteps=300)
-    has_bn = any(isinstance(m, th.nn.BatchNorm1d) for m in model.policy.modules())
-    assert has_bn == batch_norm
+    n_bn = sum(isinstance(m, th.nn.BatchNorm1d) for m in model.naf_net.modules())
+    n_ln = sum(isinstance(m, th.nn.LayerNorm) for m in model.naf_net.modules())
+    n_mlps = 1 if share_trunk else 3
+    # batch norm on the input, and on both hidden layers unless layer norm takes their place
+    assert n_bn == n_mlps * batch_norm * (1 if layer_norm else 3)
+    assert n_ln == n_mlps * layer_norm * 2
     assert len(model.batch_norm_stats) == (0 if not batch_norm else len(model.batch_norm_stats_target))
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
 def test_run_vec_env_multiple_envs() -> None:

@@ -21,6 +21,7 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
     pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
+    pytest.param(dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {}, id="layernorm"),
 ]
 
 
@@ -143,6 +144,7 @@ def test_policy_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: d
     assert isinstance(policy, NAFPolicy)
     np.testing.assert_allclose(actions, policy.predict(obs, deterministic=True)[0], atol=1e-6)
     assert policy.batch_norm == policy_kwargs.get("batch_norm", False)
+    assert policy.layer_norm == policy_kwargs.get("layer_norm", False)
     for key, value in model.policy.state_dict().items():
         th.testing.assert_close(policy.state_dict()[key], value)
 

@@ -32,23 +32,31 @@ class NAFOutput(NamedTuple):
     mu_pre_tanh: th.Tensor
 
 
-def build_mlp(input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool) -> nn.Sequential:
+def build_mlp(
+    input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool, layer_norm: bool = False
+) -> nn.Sequential:
     """
-    Hidden layers of one MLP: ``Linear -> [BatchNorm1d] -> activation`` per entry of ``net_arch``.
+    Hidden layers of one MLP: ``Linear -> [BatchNorm1d | LayerNorm] -> activation`` per entry of ``net_arch``.
 
-    With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6).
+    With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6). With ``layer_norm``
+    the hidden layers use layer normalisation instead of batch normalisation (the input keeps its batch
+    normalisation when ``batch_norm`` is also set): per-sample statistics, the same in training and evaluation.
 
     :param input_dim: Size of the input features
     :param net_arch: Width of each hidden layer (may be empty)
     :param activation_fn: Activation function class
-    :param batch_norm: Whether to add batch normalisation on the input and after every hidden ``Linear``
+    :param batch_norm: Whether to add batch normalisation on the input (and after every hidden ``Linear``,
+        unless ``layer_norm``)
+    :param layer_norm: Whether to add layer normalisation after every hidden ``Linear``
     :return: The hidden layers (the output width is ``net_arch[-1]``, or ``input_dim`` when empty)
     """
     layers: list[nn.Module] = [nn.BatchNorm1d(input_dim)] if batch_norm else []
     last_dim = input_dim
     for width in net_arch:
         layers.append(nn.Linear(last_dim, width))
-        if batch_norm:
+        if layer_norm:
+            layers.append(nn.LayerNorm(width))
+        elif batch_norm:
             layers.append(nn.BatchNorm1d(width))
         layers.append(activation_fn())
         last_dim = width
@@ -71,6 +79,7 @@ class NAFNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding three linear heads (``True``) or one MLP per head (``False``, as in the paper)
     :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
@@ -90,6 +99,7 @@ class NAFNetwork(BasePolicy):
         batch_norm: bool = False,
         max_log_diag: float = 5.0,
         normalize_images: bool = True,
+        layer_norm: bool = False,
     ):
         super().__init__(
             observation_space,
@@ -105,17 +115,19 @@ class NAFNetwork(BasePolicy):
         self.features_dim = features_dim
         self.share_trunk = share_trunk
         self.batch_norm = batch_norm
+        self.layer_norm = layer_norm
         self.max_log_diag = float(max_log_diag)
         self.action_dim = n = int(np.prod(action_space.shape))
         latent_dim = net_arch[-1] if len(net_arch) > 0 else features_dim
 
         # V, mu and the n(n+1)/2 entries of L: linear heads on one trunk, or one MLP each (the paper)
         head_sizes = (1, n, n * (n + 1) // 2)
-        self.trunk = build_mlp(features_dim, net_arch, activation_fn, batch_norm) if share_trunk else nn.Sequential()
+        norms = (batch_norm, layer_norm)
+        self.trunk = build_mlp(features_dim, net_arch, activation_fn, *norms) if share_trunk else nn.Sequential()
         heads = [
             nn.Linear(latent_dim, size)
             if share_trunk
-            else nn.Sequential(build_mlp(features_dim, net_arch, activation_fn, batch_norm), nn.Linear(latent_dim, size))
+            else nn.Sequential(build_mlp(features_dim, net_arch, activation_fn, *norms), nn.Linear(latent_dim, size))
             for size in head_sizes
         ]
         self.value_net, self.mu_net, self.l_net = heads
@@ -220,6 +232,7 @@ class NAFNetwork(BasePolicy):
                 activation_fn=self.activation_fn,
                 share_trunk=self.share_trunk,
                 batch_norm=self.batch_norm,
+                layer_norm=self.layer_norm,
                 max_log_diag=self.max_log_diag,
                 features_extractor=self.features_extractor,
             )
@@ -243,6 +256,8 @@ class NAFPolicy(BasePolicy):
     :param share_trunk: One MLP feeding the V, mu and L heads (``True``, faster) or one MLP per head
         (``False``, as in the paper)
     :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param layer_norm: Whether to use layer normalisation after every hidden ``Linear`` instead of batch
+        normalisation (with ``batch_norm`` too, the input stays batch-normalised)
     :param max_log_diag: Bound on the log of L's diagonal entries (so P's eigenvalues stay within
         ``exp(+-2 * max_log_diag)`` per diagonal entry and ``exp`` cannot overflow)
     :param features_extractor_class: Features extractor to use.
@@ -276,6 +291,7 @@ class NAFPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
+        layer_norm: bool = False,
     ):
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"NAF needs a Box action space, got {action_space}")
@@ -283,6 +299,9 @@ class NAFPolicy(BasePolicy):
             net_arch = [200, 200]
         if not isinstance(net_arch, list) or not all(isinstance(w, int) and w > 0 for w in net_arch):
             raise ValueError(f"`net_arch` must be a list of positive ints (hidden widths), got {net_arch!r}")
+        for name, flag in (("batch_norm", batch_norm), ("layer_norm", layer_norm), ("share_trunk", share_trunk)):
+            if not isinstance(flag, bool):
+                raise TypeError(f"`{name}` must be a bool, got {flag!r}")
         if not max_log_diag > 0:
             raise ValueError(f"`max_log_diag` must be > 0, got {max_log_diag}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
@@ -303,6 +322,7 @@ class NAFPolicy(BasePolicy):
         self.activation_fn = activation_fn
         self.share_trunk = share_trunk
         self.batch_norm = batch_norm
+        self.layer_norm = layer_norm
         self.max_log_diag = max_log_diag
         self.n_critics = n_critics
         self.net_args = {
@@ -312,6 +332,7 @@ class NAFPolicy(BasePolicy):
             "activation_fn": self.activation_fn,
             "share_trunk": self.share_trunk,
             "batch_norm": self.batch_norm,
+            "layer_norm": self.layer_norm,
             "max_log_diag": self.max_log_diag,
             "normalize_images": normalize_images,
         }
@@ -396,6 +417,7 @@ class NAFPolicy(BasePolicy):
                 activation_fn=self.net_args["activation_fn"],
                 share_trunk=self.net_args["share_trunk"],
                 batch_norm=self.net_args["batch_norm"],
+                layer_norm=self.net_args["layer_norm"],
                 max_log_diag=self.net_args["max_log_diag"],
                 n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
@@ -433,6 +455,7 @@ class MultiInputPolicy(NAFPolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the three heads (``True``) or one MLP per head (``False``)
     :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal entries
     :param features_extractor_class: Features extractor to use (``CombinedExtractor`` by default)
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -458,6 +481,7 @@ class MultiInputPolicy(NAFPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
+        layer_norm: bool = False,
     ):
         super().__init__(
             observation_space,
@@ -474,4 +498,5 @@ class MultiInputPolicy(NAFPolicy):
             optimizer_class,
             optimizer_kwargs,
             n_critics,
+            layer_norm,
         )
