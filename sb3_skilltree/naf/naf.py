@@ -133,8 +133,8 @@ class NAF(OffPolicyAlgorithm):
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
-    :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``,
-        ``share_trunk``, ``batch_norm``, ``layer_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...)
+    :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``, ``share_trunk``,
+        ``batch_norm``, ``layer_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
