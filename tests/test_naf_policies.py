@@ -179,6 +179,26 @@ def test_layer_norm_does_not_depend_on_the_batch_or_the_mode() -> None:
     th.testing.assert_close(eval_mu[:1], single_mu)
 
 
+@pytest.mark.parametrize("share_trunk", [True, False])
+def test_joint_evaluation_with_next_observations(share_trunk: bool) -> None:
+    policy = make_policy(3, 2, batch_norm=True, share_trunk=share_trunk)
+    obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
+    net = policy.naf_net
+    with th.no_grad():
+        # Evaluation mode: the joint pass gives the same Q as the plain one, and V(x') of the plain value head
+        plain, joint = net.evaluate(obs, actions), net.evaluate(obs, actions, next_obs)
+        assert plain.next_values is None and joint.next_values is not None
+        for a, b in zip(plain[:5], joint[:5], strict=True):
+            th.testing.assert_close(a, b)
+        th.testing.assert_close(joint.next_values, net.value(next_obs))
+        # Training mode: V(x) and V(x') are those of the stacked batch (one set of batch statistics)
+        policy.set_training_mode(True)
+        joint = net.evaluate(obs, actions, next_obs)
+        stacked_values = net.value(th.cat((obs, next_obs)))
+    th.testing.assert_close(joint.values, stacked_values[:8])
+    th.testing.assert_close(joint.next_values, stacked_values[8:])
+
+
 def test_multi_input_policy_uses_combined_extractor() -> None:
     obs_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,)), "b": spaces.Box(-1, 1, (3,))})
     policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], layer_norm=True)

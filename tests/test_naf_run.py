@@ -91,6 +91,8 @@ class NaNRewardWrapper(gym.Wrapper):
         {"mu_regularization": 1e-3},
         {"mu_regularization": 1e-3, "policy_kwargs": dict(net_arch=[16], n_critics=2)},
         {"mu_regularization": 1.0, "mu_regularization_threshold": 0.96},
+        {"use_target_network": False},
+        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm=True)},
         {"learning_rate": LinearSchedule(1e-3, 1e-5, 1.0)},
         {"learning_rate": lambda progress: 1e-3 * progress},
         {"train_freq": (1, "episode"), "gradient_steps": -1},
@@ -143,9 +145,11 @@ def test_run_vec_normalize() -> None:
     NAF("MlpPolicy", env, **FAST).learn(total_timesteps=200)
 
 
-@pytest.mark.parametrize("exploration_noise", [None, "P"])
-def test_run_dict_observations(exploration_noise: str | None) -> None:
-    model = NAF("MultiInputPolicy", DictPointEnv(), exploration_noise=exploration_noise, **FAST)
+@pytest.mark.parametrize("exploration_noise, use_target_network", [(None, True), ("P", True), (None, False)])
+def test_run_dict_observations(exploration_noise: str | None, use_target_network: bool) -> None:
+    model = NAF(
+        "MultiInputPolicy", DictPointEnv(), exploration_noise=exploration_noise, use_target_network=use_target_network, **FAST
+    )
     model.learn(total_timesteps=200)
     assert isinstance(model.policy, MultiInputPolicy)
     obs, _ = DictPointEnv().reset(seed=0)
@@ -336,6 +340,8 @@ def test_wrong_types_raise_type_error() -> None:
         NAF("MlpPolicy", "Pendulum-v1", mu_regularization="1e-3")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="mu_regularization_threshold"):
         NAF("MlpPolicy", "Pendulum-v1", mu_regularization_threshold="0.96")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="use_target_network"):
+        NAF("MlpPolicy", "Pendulum-v1", use_target_network="no")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="NAFPolicy"):
         NAF(TD3Policy, "Pendulum-v1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="Unknown NAF policy"):
@@ -442,3 +448,38 @@ def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polya
     with th.no_grad():
         for old, new, online in zip(before, twin_target.parameters(), twin.parameters(), strict=True):
             assert th.allclose(new, old + 0.5 * (online - old), atol=1e-6)
+
+
+def test_without_target_network_the_target_comes_from_the_online_networks_joint_pass() -> None:
+    policy_kwargs = dict(net_arch=[16], n_critics=2, batch_norm=True)
+    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs, "use_target_network": False})
+    model.learn(total_timesteps=150)
+    # Target networks far off: they must not enter the Bellman target
+    with th.no_grad():
+        for target in model.policy.target_nets():
+            target.value_net.bias.add_(100.0)
+    targets: list[th.Tensor] = []
+    regression_loss = model._regression_loss
+
+    def spy(q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
+        targets.append(target_q_values)
+        return regression_loss(q_values, target_q_values)
+
+    model._regression_loss = spy  # type: ignore[method-assign]
+    th.manual_seed(123)
+    batch = model.replay_buffer.sample(32)
+    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    # V(x') of each online network in training mode, with x and x' normalised together (one batch of 64)
+    joint = th.cat((batch.observations, batch.next_observations))
+    expected_next = []
+    with th.no_grad():
+        for net in model.policy.online_nets():
+            net.set_training_mode(True)
+            expected_next.append(net.value(joint)[32:])
+            # Not the same as x' alone: the batch statistics differ
+            assert not th.allclose(expected_next[-1], net.value(batch.next_observations))
+    expected = batch.rewards + (1 - batch.dones) * model.gamma * th.minimum(*expected_next)
+    model.train(gradient_steps=1, batch_size=32)
+    assert len(targets) == 2
+    th.testing.assert_close(targets[0], expected)
+    assert th.equal(targets[0], targets[1])

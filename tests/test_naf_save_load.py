@@ -21,7 +21,9 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
     pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
-    pytest.param(dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {}, id="layernorm"),
+    pytest.param(
+        dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {"use_target_network": False}, id="layernorm-joint"
+    ),
 ]
 
 
@@ -65,6 +67,7 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
         th.testing.assert_close(loaded.policy.state_dict()[key], value)
     assert loaded.exploration_noise == kwargs.get("exploration_noise")
     assert loaded.loss_type == kwargs.get("loss_type", "mse")
+    assert loaded.use_target_network == kwargs.get("use_target_network", True)
     assert loaded.policy.share_trunk == policy_kwargs.get("share_trunk", True)
     # the aliases and the Polyak parameter lists point at the loaded networks
     assert loaded.naf_net is loaded.policy.naf_net

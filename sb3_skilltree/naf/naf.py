@@ -76,6 +76,8 @@ def _check_hyperparameters(**kwargs: Any) -> None:
     for name in ("mu_regularization", "mu_regularization_threshold"):
         if isinstance(kwargs[name], bool) or not isinstance(kwargs[name], int | float):
             raise TypeError(f"`{name}` must be a float, got {kwargs[name]!r}")
+    if not isinstance(kwargs["use_target_network"], bool):
+        raise TypeError(f"`use_target_network` must be a bool, got {kwargs['use_target_network']!r}")
     mu_regularization = kwargs["mu_regularization"]
     checks.append(("mu_regularization", math.isfinite(mu_regularization) and mu_regularization >= 0, ">= 0 and finite"))
     checks.append(("mu_regularization_threshold", 0.0 <= kwargs["mu_regularization_threshold"] < 1.0, "in [0, 1)"))
@@ -130,6 +132,10 @@ class NAF(OffPolicyAlgorithm):
     :param mu_regularization_threshold: Where the penalty starts, as a magnitude of mu(x) in [0, 1): only the part of
         a pre-``tanh`` output beyond ``atanh(threshold)`` is penalised, ``lambda * mean(relu(|m| - atanh(t))^2)``.
         0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96].
+    :param use_target_network: Whether the Bellman target takes V'(x') from the target network (``True``, the paper).
+        With ``False`` it takes V(x') from the online network itself, detached, computed in the same training-mode
+        forward pass as Q(x, u) (x and x' stacked in one batch, so batch normalisation sees both with the same
+        statistics: CrossQ, Bhatt et al. 2024). The target network is still Polyak-averaged, but the loss ignores it.
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
@@ -173,6 +179,7 @@ class NAF(OffPolicyAlgorithm):
         max_grad_norm: float | None = None,
         mu_regularization: float = 0.0,
         mu_regularization_threshold: float = 0.0,
+        use_target_network: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -196,6 +203,7 @@ class NAF(OffPolicyAlgorithm):
             max_grad_norm=max_grad_norm,
             mu_regularization=mu_regularization,
             mu_regularization_threshold=mu_regularization_threshold,
+            use_target_network=use_target_network,
         )
         buffer_size, batch_size, learning_starts = int(buffer_size), int(batch_size), int(learning_starts)
         gradient_steps, n_steps = int(gradient_steps), int(n_steps)
@@ -238,6 +246,7 @@ class NAF(OffPolicyAlgorithm):
         self.max_grad_norm = max_grad_norm
         self.mu_regularization = float(mu_regularization)
         self.mu_regularization_threshold = float(mu_regularization_threshold)
+        self.use_target_network = use_target_network
 
         if _init_setup_model:
             self._setup_model()
@@ -335,19 +344,27 @@ class NAF(OffPolicyAlgorithm):
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
 
+            # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T,
+            # for the network that acts and for every twin (n_critics > 1); without a target network each also gives
+            # V(x') from the same pass (CrossQ's joint batch: x and x' share the batch-norm statistics)
+            joint_next_obs = None if self.use_target_network else replay_data.next_observations
+            outputs = [
+                net.evaluate(replay_data.observations, replay_data.actions, joint_next_obs)
+                for net in self.policy.online_nets()
+            ]
+            output = outputs[0]
+
             with th.no_grad():
                 # Target y_i = r_i + gamma * V'(x_{i+1} | theta^Q') (Algorithm 1): V of the target network only,
                 # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x')
-                next_values = self.naf_net_target.value(replay_data.next_observations)
-                # Clipped double-V (n_critics > 1): the smallest target value, against overestimation (TD3's fix)
-                for twin_target in self.policy.target_nets()[1:]:
-                    next_values = th.minimum(next_values, twin_target.value(replay_data.next_observations))
+                if self.use_target_network:
+                    next_values = self.naf_net_target.value(replay_data.next_observations)
+                    for twin_target in self.policy.target_nets()[1:]:
+                        next_values = th.minimum(next_values, twin_target.value(replay_data.next_observations))
+                else:
+                    next_values = th.stack([net_output.next_values for net_output in outputs]).amin(dim=0)  # type: ignore[misc]
+                # Clipped double-V (n_critics > 1): the smallest next value, against overestimation (TD3's fix)
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
-
-            # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T,
-            # for the network that acts and for every twin (n_critics > 1)
-            outputs = [net.evaluate(replay_data.observations, replay_data.actions) for net in self.policy.online_nets()]
-            output = outputs[0]
             # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version; every twin network
             # regresses on the same target
             loss = self._regression_loss(output.q_values, target_q_values)

@@ -23,6 +23,7 @@ class NAFOutput(NamedTuple):
     :param advantages: A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), shape (batch, 1)
     :param log_det: log det P(x), shape (batch,)
     :param mu_pre_tanh: mu(x) before the ``tanh`` squashing, shape (batch, action_dim)
+    :param next_values: V(x') from the same forward pass, shape (batch, 1), when next observations were given
     """
 
     q_values: th.Tensor
@@ -30,6 +31,20 @@ class NAFOutput(NamedTuple):
     advantages: th.Tensor
     log_det: th.Tensor
     mu_pre_tanh: th.Tensor
+    next_values: th.Tensor | None = None
+
+
+def concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
+    """
+    :param first: A batch of observations (a tensor, or a dict of tensors)
+    :param second: Another batch of the same kind
+    :return: Both batches stacked along the batch dimension (key by key for dicts)
+    """
+    if isinstance(first, dict):
+        assert isinstance(second, dict)
+        return {key: th.cat((first[key], second[key])) for key in first}
+    assert isinstance(second, th.Tensor)
+    return th.cat((first, second))
 
 
 def build_mlp(
@@ -178,7 +193,7 @@ class NAFNetwork(BasePolicy):
         """
         return self._mu(self._latent(obs))
 
-    def evaluate(self, obs: PyTorchObs, actions: th.Tensor) -> NAFOutput:
+    def evaluate(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs | None = None) -> NAFOutput:
         """
         Q(x, u) and its parts for scaled actions ``u`` (Gu et al., section 4).
 
@@ -187,17 +202,26 @@ class NAFNetwork(BasePolicy):
 
         :param obs: Observation
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
-        :return: Q-values, values, advantages and log det P
+        :param next_obs: Next observations (optional): x and x' then go through the features and the value head in one
+            pass, so that in training mode batch normalisation normalises both with the same batch statistics
+            (CrossQ, Bhatt et al. 2024), and ``next_values`` holds V(x')
+        :return: Q-values, values, advantages, log det P, pre-tanh mu (and V(x') with ``next_obs``)
         """
-        latent = self._latent(obs)
-        values = self.value_net(latent)
+        next_values = None
+        if next_obs is None:
+            latent = self._latent(obs)
+            values = self.value_net(latent)
+        else:
+            joint_latent = self._latent(concat_observations(obs, next_obs))
+            values, next_values = self.value_net(joint_latent).chunk(2)
+            latent = joint_latent[: actions.shape[0]]
         chol, log_diag = self._cholesky(latent)
         mu_pre_tanh = self.mu_net(latent)
         delta = actions - th.tanh(mu_pre_tanh)
         # (u - mu)^T L is the row vector (L^T (u - mu))^T
         projected = th.bmm(delta.unsqueeze(1), chol).squeeze(1)
         advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
-        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_pre_tanh)
+        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_pre_tanh, next_values)
 
     def mu_and_cholesky(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
