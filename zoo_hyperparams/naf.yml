@@ -48,7 +48,9 @@ default: &cheetah-defaults
 # 1e-3 with this entry's I = 2 gave 3462 on seed 0 (4666 without).
 # Round 15: gradient_steps 3 with the penalty on the tail only (mu_regularization 1.0, mu_regularization_threshold
 # 0.96) gave 2427 (3785, -591, 4088: seeds 0 and 2 stayed off the bounds, seed 1 saturated); round 16 adds
-# max_log_diag=2.0 to policy_kwargs: 3792, 4488 on seeds 0 and 1 (no saturation), seed 2 not run.
+# max_log_diag=2.0 to policy_kwargs: 4154 (3792, 4488, 4182; no saturation). Round 17 from this entry: n_steps 3 gave
+# 3414 (1786, 4955, 3500), with round 16's penalty and max_log_diag 3975; layer_norm and use_target_network=False
+# were behind on seed 0 when stopped.
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
