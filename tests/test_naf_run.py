@@ -414,14 +414,8 @@ class ShapeEnv6(gym.Env):
         return np.zeros(17), 0.0, False, False, {}
 
 
-def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polyak() -> None:
-    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], n_critics=2), "tau": 0.5})
-    model.learn(total_timesteps=150)
-    twin, twin_target = model.policy.online_nets()[1], model.policy.target_nets()[1]
-    # Make the twin's target value differ from the first network's, so that the minimum is not trivial
-    with th.no_grad():
-        twin_target.value_net.bias.add_(3.0)
-        model.naf_net_target.value_net.bias.sub_(1.0)
+def _record_bellman_targets(model: NAF) -> list[th.Tensor]:
+    """Wrap ``model._regression_loss`` so that every Bellman target it is given is appended to the returned list."""
     targets: list[th.Tensor] = []
     regression_loss = model._regression_loss
 
@@ -430,6 +424,18 @@ def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polya
         return regression_loss(q_values, target_q_values)
 
     model._regression_loss = spy  # type: ignore[method-assign]
+    return targets
+
+
+def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polyak() -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], n_critics=2), "tau": 0.5})
+    model.learn(total_timesteps=150)
+    twin, twin_target = model.policy.online_nets()[1], model.policy.target_nets()[1]
+    # Make the twin's target value differ from the first network's, so that the minimum is not trivial
+    with th.no_grad():
+        twin_target.value_net.bias.add_(3.0)
+        model.naf_net_target.value_net.bias.sub_(1.0)
+    targets = _record_bellman_targets(model)
     th.manual_seed(123)
     batch = model.replay_buffer.sample(32)
     before = [p.clone() for p in twin_target.parameters()]
@@ -458,14 +464,7 @@ def test_without_target_network_the_target_comes_from_the_online_networks_joint_
     with th.no_grad():
         for target in model.policy.target_nets():
             target.value_net.bias.add_(100.0)
-    targets: list[th.Tensor] = []
-    regression_loss = model._regression_loss
-
-    def spy(q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
-        targets.append(target_q_values)
-        return regression_loss(q_values, target_q_values)
-
-    model._regression_loss = spy  # type: ignore[method-assign]
+    targets = _record_bellman_targets(model)
     th.manual_seed(123)
     batch = model.replay_buffer.sample(32)
     model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]

@@ -1,5 +1,6 @@
 """Normalized Advantage Functions (NAF) as a Stable-Baselines3 off-policy algorithm."""
 
+import functools
 import math
 from typing import Any, ClassVar, TypeVar
 
@@ -358,12 +359,11 @@ class NAF(OffPolicyAlgorithm):
                 # Target y_i = r_i + gamma * V'(x_{i+1} | theta^Q') (Algorithm 1): V of the target network only,
                 # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x')
                 if self.use_target_network:
-                    next_values = self.naf_net_target.value(replay_data.next_observations)
-                    for twin_target in self.policy.target_nets()[1:]:
-                        next_values = th.minimum(next_values, twin_target.value(replay_data.next_observations))
+                    next_values_per_net = [target.value(replay_data.next_observations) for target in self.policy.target_nets()]
                 else:
-                    next_values = th.stack([net_output.next_values for net_output in outputs]).amin(dim=0)  # type: ignore[misc]
+                    next_values_per_net = [net_output.next_values for net_output in outputs]  # type: ignore[misc]
                 # Clipped double-V (n_critics > 1): the smallest next value, against overestimation (TD3's fix)
+                next_values = functools.reduce(th.minimum, next_values_per_net)
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
             # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version; every twin network
             # regresses on the same target
