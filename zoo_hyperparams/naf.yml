@@ -50,7 +50,9 @@ default: &cheetah-defaults
 # 0.96) gave 2427 (3785, -591, 4088: seeds 0 and 2 stayed off the bounds, seed 1 saturated); round 16 adds
 # max_log_diag=2.0 to policy_kwargs: 4154 (3792, 4488, 4182; no saturation). Round 17 from this entry: n_steps 3 gave
 # 3414 (1786, 4955, 3500), with round 16's penalty and max_log_diag 3975; layer_norm and use_target_network=False
-# were behind on seed 0 when stopped.
+# were behind on seed 0 when stopped. Round 18: on a newer VM this entry gave 4214 (3358, 4963, 4320); Adam beta1 0.5,
+# lin_1e-3 and noise_std 0.2 were behind on seed 0; net_arch [512, 512] saturated on seeds 1 and 2 (seed 0 3431), and
+# with round 16's penalty and max_log_diag gave 4255 and -216 (a dip from 70k) on seeds 1 and 2.
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
