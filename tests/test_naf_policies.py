@@ -199,6 +199,68 @@ def test_joint_evaluation_with_next_observations(share_trunk: bool) -> None:
     th.testing.assert_close(joint.next_values, stacked_values[8:])
 
 
+def test_clip_mode_centres_the_advantage_on_the_linear_mu_head() -> None:
+    policy = make_policy(3, 2, seed=2, mu_squash="clip")
+    net = policy.naf_net
+    assert isinstance(net.mu_net, th.nn.Linear)
+    obs = th.randn(64, 3)
+    with th.no_grad():
+        net.mu_net.bias.copy_(th.tensor([3.0, 0.0]))  # the first entry of m(x) beyond the bound, the second mostly inside
+        mu_raw = net.mu_net(net._latent(obs))
+        mu = net(obs)
+        actions = th.rand(64, 2) * 2 - 1
+        out = net.evaluate(obs, actions)
+        precision = net.precision(obs)
+        at_mu = net.evaluate(obs, mu)
+    # The policy acts with clip(m(x)); the quadratic peaks at m(x) itself
+    th.testing.assert_close(mu, mu_raw.clamp(-1, 1))
+    assert th.all(mu_raw[:, 0] > 1) and th.all(mu[:, 0] == 1)
+    th.testing.assert_close(out.mu_raw, mu_raw)
+    delta = (actions - mu_raw).unsqueeze(-1)
+    expected = -0.5 * (delta.transpose(1, 2) @ precision @ delta).squeeze(-1)
+    th.testing.assert_close(out.advantages, expected, rtol=1e-4, atol=1e-5)
+    # The greedy value is Q(x, clip(m(x))): below V(x) where m(x) is outside the box, V(x) where it is inside
+    greedy = net.greedy_value(obs)
+    th.testing.assert_close(greedy, at_mu.q_values)
+    assert th.all(greedy < net.value(obs))
+    inside = make_policy(3, 2, seed=2, mu_squash="clip").naf_net
+    with th.no_grad():
+        inside.mu_net.weight.zero_()
+        inside.mu_net.bias.fill_(0.5)
+        th.testing.assert_close(inside.greedy_value(obs), inside.value(obs))
+
+
+def test_clip_mode_keeps_a_gradient_on_mu_beyond_the_bounds() -> None:
+    # mu's head far out (pre-tanh 8, deep in tanh's tail): Q's gradient on the mu head vanishes with tanh, not with clip
+    grads = {}
+    for mu_squash in ("tanh", "clip"):
+        net = make_policy(3, 1, seed=4, mu_squash=mu_squash).naf_net
+        with th.no_grad():
+            net.mu_net.bias.fill_(8.0)
+        obs = th.randn(32, 3)
+        net.evaluate(obs, th.zeros(32, 1)).q_values.sum().backward()
+        grads[mu_squash] = float(net.mu_net.bias.grad.abs().sum())  # type: ignore[union-attr]
+    assert grads["tanh"] < 1e-4 < grads["clip"]
+
+
+def test_clip_mode_joint_evaluation_gives_the_greedy_value_of_next_observations() -> None:
+    policy = make_policy(3, 2, batch_norm=True, mu_squash="clip")
+    net = policy.naf_net
+    obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
+    with th.no_grad():
+        net.mu_net.bias.fill_(2.0)
+        plain, joint = net.evaluate(obs, actions), net.evaluate(obs, actions, next_obs)
+        for a, b in zip(plain[:5], joint[:5], strict=True):
+            th.testing.assert_close(a, b)
+        th.testing.assert_close(joint.next_values, net.greedy_value(next_obs))
+        assert th.all(joint.next_values < net.value(next_obs))
+        # Training mode: every head sees x and x' in one batch
+        policy.set_training_mode(True)
+        joint = net.evaluate(obs, actions, next_obs)
+        stacked = net.greedy_value(th.cat((obs, next_obs)))
+    th.testing.assert_close(joint.next_values, stacked[8:])
+
+
 def test_multi_input_policy_uses_combined_extractor() -> None:
     obs_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,)), "b": spaces.Box(-1, 1, (3,))})
     policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], layer_norm=True)
@@ -220,6 +282,10 @@ def test_policy_rejects_bad_arguments() -> None:
     for name in ("batch_norm", "layer_norm", "share_trunk"):
         with pytest.raises(TypeError, match=f"`{name}` must be a bool"):
             NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), **{name: "yes"})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="`mu_squash` must be one of"):
+        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash="sigmoid")
+    with pytest.raises(TypeError, match="`mu_squash` must be a string"):
+        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash=None)  # type: ignore[arg-type]
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="n_critics"):
             NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]

@@ -229,7 +229,7 @@ def _mean_pre_tanh(model: NAF) -> float:
     obs = th.as_tensor(model.replay_buffer.observations[: model.replay_buffer.pos, 0])  # type: ignore[union-attr]
     actions = th.zeros(len(obs), 1)
     with th.no_grad():
-        return float(model.naf_net.evaluate(obs, actions).mu_pre_tanh.abs().mean())
+        return float(model.naf_net.evaluate(obs, actions).mu_raw.abs().mean())
 
 
 @pytest.mark.parametrize("threshold", [0.0, 0.96])
@@ -266,6 +266,27 @@ def test_mu_regularization_threshold_leaves_mu_inside_it_alone() -> None:
     pairs = list(zip(plain.policy.parameters(), tail_only.policy.parameters(), l2.policy.parameters(), strict=True))
     assert all(th.equal(a, b) for a, b, _ in pairs)
     assert not all(th.equal(a, c) for a, _, c in pairs)
+
+
+def test_mu_regularization_with_clip_starts_at_the_threshold_itself() -> None:
+    # With a linear mu head (mu_squash="clip") the tail penalty acts on |m(x)| beyond t, not beyond atanh(t): at
+    # m = 0.8 the penalty with t = 0.7 changes the updates (atanh(0.7) = 0.87 would leave them alone), with t = 0.95
+    # it does not
+    models = []
+    for threshold in (None, 0.7, 0.95):
+        model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], mu_squash="clip")})
+        model.learn(total_timesteps=200)
+        if threshold is not None:
+            model.mu_regularization, model.mu_regularization_threshold = 1.0, threshold
+        with th.no_grad():
+            model.naf_net.mu_net.weight.zero_()
+            model.naf_net.mu_net.bias.fill_(0.8)
+        np.random.seed(0)
+        model.train(gradient_steps=5, batch_size=32)
+        models.append(model)
+    plain, beyond, inside = (list(model.policy.parameters()) for model in models)
+    assert all(th.equal(a, c) for a, c in zip(plain, inside, strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(plain, beyond, strict=True))
 
 
 def test_predict_deterministic_is_greedy_mu() -> None:
@@ -482,3 +503,23 @@ def test_without_target_network_the_target_comes_from_the_online_networks_joint_
     assert len(targets) == 2
     th.testing.assert_close(targets[0], expected)
     assert th.equal(targets[0], targets[1])
+
+
+def test_clip_mode_target_is_the_target_networks_value_of_the_clipped_action() -> None:
+    policy_kwargs = dict(net_arch=[16], mu_squash="clip")
+    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs})
+    model.learn(total_timesteps=150)
+    with th.no_grad():
+        model.naf_net_target.mu_net.bias.fill_(3.0)  # m'(x') beyond the bound, so Q'(x', clip(m')) < V'(x')
+    targets = _record_bellman_targets(model)
+    th.manual_seed(123)
+    batch = model.replay_buffer.sample(32)
+    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    target_net = model.naf_net_target
+    with th.no_grad():
+        mu = target_net(batch.next_observations)
+        clipped_q = target_net.evaluate(batch.next_observations, mu).q_values
+        assert th.all(clipped_q < target_net.value(batch.next_observations))
+    expected = batch.rewards + (1 - batch.dones) * model.gamma * clipped_q
+    model.train(gradient_steps=1, batch_size=32)
+    th.testing.assert_close(targets[0], expected)

@@ -24,6 +24,9 @@ MODEL_LIST = [
     pytest.param(
         dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {"use_target_network": False}, id="layernorm-joint"
     ),
+    pytest.param(
+        dict(net_arch=[16], mu_squash="clip"), {"mu_regularization": 1.0, "mu_regularization_threshold": 0.9}, id="clip"
+    ),
 ]
 
 
@@ -69,6 +72,7 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
     assert loaded.loss_type == kwargs.get("loss_type", "mse")
     assert loaded.use_target_network == kwargs.get("use_target_network", True)
     assert loaded.policy.share_trunk == policy_kwargs.get("share_trunk", True)
+    assert loaded.naf_net.mu_squash == loaded.naf_net_target.mu_squash == policy_kwargs.get("mu_squash", "tanh")
     # the aliases and the Polyak parameter lists point at the loaded networks
     assert loaded.naf_net is loaded.policy.naf_net
     assert loaded._target_params[0] is next(loaded.naf_net_target.parameters())

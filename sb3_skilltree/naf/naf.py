@@ -132,8 +132,10 @@ class NAF(OffPolicyAlgorithm):
         as in the paper). It pulls mu(x) away from tanh's flat tails, where the regression barely moves it.
     :param mu_regularization_threshold: Where the penalty starts, as a magnitude of mu(x) in [0, 1): only the part of
         a pre-``tanh`` output beyond ``atanh(threshold)`` is penalised, ``lambda * mean(relu(|m| - atanh(t))^2)``.
-        0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96].
-    :param use_target_network: Whether the Bellman target takes V'(x') from the target network (``True``, the paper).
+        0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96]. With
+        ``policy_kwargs=dict(mu_squash="clip")`` (a linear mu head) the penalty is ``lambda * mean(relu(|m| - t)^2)``.
+    :param use_target_network: Whether the Bellman target takes V'(x') from the target network (``True``, the paper;
+        Q'(x', clip(m'(x'))) with ``mu_squash="clip"``).
         With ``False`` it takes V(x') from the online network itself, detached, computed in the same training-mode
         forward pass as Q(x, u) (x and x' stacked in one batch, so batch normalisation sees both with the same
         statistics: CrossQ, Bhatt et al. 2024). The target network is still Polyak-averaged, but the loss ignores it.
@@ -336,7 +338,7 @@ class NAF(OffPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
 
         # Pre-tanh value where the optional mu penalty starts (0 for plain L2), fixed for the whole call
-        penalty_start = math.atanh(self.mu_regularization_threshold)
+        penalty_start = self.naf_net.raw_mu_bound(self.mu_regularization_threshold)
         # Per-step statistics stay on the device; they are read once after the loop (no sync per step)
         stats = []
         for step in range(gradient_steps):
@@ -357,9 +359,12 @@ class NAF(OffPolicyAlgorithm):
 
             with th.no_grad():
                 # Target y_i = r_i + gamma * V'(x_{i+1} | theta^Q') (Algorithm 1): V of the target network only,
-                # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x')
+                # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x'); with
+                # mu_squash="clip" the value of the action taken, Q'(x', clip(m'(x'))) <= V'(x')
                 if self.use_target_network:
-                    next_values_per_net = [target.value(replay_data.next_observations) for target in self.policy.target_nets()]
+                    next_values_per_net = [
+                        target.greedy_value(replay_data.next_observations) for target in self.policy.target_nets()
+                    ]
                 else:
                     next_values_per_net = [net_output.next_values for net_output in outputs]  # type: ignore[misc]
                 # Clipped double-V (n_critics > 1): the smallest next value, against overestimation (TD3's fix)
@@ -371,10 +376,10 @@ class NAF(OffPolicyAlgorithm):
             for twin_output in outputs[1:]:
                 loss = loss + self._regression_loss(twin_output.q_values, target_q_values)
             # Optional (not in the paper): lambda * mean(relu(|m| - atanh(t))^2) on the pre-tanh mu = m (plain L2 for
-            # t = 0), so mu(x) is not left in tanh's flat tails
+            # t = 0), so mu(x) is not left in tanh's flat tails (relu(|m| - t) on the linear m with mu_squash="clip")
             if self.mu_regularization > 0:
                 for net_output in outputs:
-                    overshoot = th.relu(net_output.mu_pre_tanh.abs() - penalty_start)
+                    overshoot = th.relu(net_output.mu_raw.abs() - penalty_start)
                     loss = loss + self.mu_regularization * overshoot.square().mean()
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
@@ -402,7 +407,7 @@ class NAF(OffPolicyAlgorithm):
                         output.values.detach().mean(),
                         output.advantages.detach().mean(),
                         output.log_det.detach().mean(),
-                        (th.tanh(output.mu_pre_tanh.detach()).abs() > MU_SATURATION).float().mean(),
+                        (self.naf_net.squash_mu(output.mu_raw.detach()).abs() > MU_SATURATION).float().mean(),
                     )
                 )
             )

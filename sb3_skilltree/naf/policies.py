@@ -1,5 +1,6 @@
 """Networks for Normalized Advantage Functions (NAF, Gu et al. 2016, arXiv:1603.00748)."""
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -9,6 +10,9 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
+
+#: How mu(x) is brought into the scaled action space [-1, 1] (``mu_squash``)
+MU_SQUASHES = ("tanh", "clip")
 
 # Adam's fused kernel (one call for the whole step, ~10% faster NAF updates on CPU) exists on CPU from torch 2.4
 _FUSED_ADAM = tuple(int(part) for part in th.__version__.split(".")[:2]) >= (2, 4)
@@ -22,16 +26,29 @@ class NAFOutput(NamedTuple):
     :param values: V(x), shape (batch, 1)
     :param advantages: A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), shape (batch, 1)
     :param log_det: log det P(x), shape (batch,)
-    :param mu_pre_tanh: mu(x) before the ``tanh`` squashing, shape (batch, action_dim)
-    :param next_values: V(x') from the same forward pass, shape (batch, 1), when next observations were given
+    :param mu_raw: The mu head's output before ``tanh`` or clipping, shape (batch, action_dim)
+    :param next_values: Q(x', mu(x')) from the same forward pass (V(x') with ``tanh``), shape (batch, 1), when next
+        observations were given
     """
 
     q_values: th.Tensor
     values: th.Tensor
     advantages: th.Tensor
     log_det: th.Tensor
-    mu_pre_tanh: th.Tensor
+    mu_raw: th.Tensor
     next_values: th.Tensor | None = None
+
+
+def check_mu_squash(mu_squash: Any) -> None:
+    """
+    :param mu_squash: The ``mu_squash`` argument
+    :raises TypeError: if it is not a string
+    :raises ValueError: if it is not one of ``MU_SQUASHES``
+    """
+    if not isinstance(mu_squash, str):
+        raise TypeError(f"`mu_squash` must be a string, one of {MU_SQUASHES}, got {mu_squash!r}")
+    if mu_squash not in MU_SQUASHES:
+        raise ValueError(f"`mu_squash` must be one of {MU_SQUASHES}, got {mu_squash!r}")
 
 
 def concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
@@ -84,7 +101,10 @@ class NAFNetwork(BasePolicy):
     positive definite matrix P(x) = L(x) L(x)^T (Gu et al., section 4).
 
     The greedy action is ``tanh``-squashed so it lies in the scaled action space [-1, 1]; since the advantage
-    is a concave quadratic with its maximum at mu(x), mu(x) is also the argmax of Q over that box.
+    is a concave quadratic with its maximum at mu(x), mu(x) is also the argmax of Q over that box. With
+    ``mu_squash="clip"`` the mu head stays linear: the advantage is centred on that unbounded m(x), so its gradient
+    does not vanish when the best action lies on a bound (``tanh``'s does, in its flat tails), and the policy acts
+    with clip(m(x), -1, 1). The greedy value is then Q(x, clip(m(x))) <= V(x), the value of the action taken.
 
     :param observation_space: Observation space
     :param action_space: Action space (a bounded ``Box``)
@@ -98,6 +118,7 @@ class NAFNetwork(BasePolicy):
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param mu_squash: ``"tanh"`` (mu(x) = tanh(m(x)), the default) or ``"clip"`` (a linear m(x), acting with its clip)
     """
 
     action_space: spaces.Box
@@ -115,6 +136,7 @@ class NAFNetwork(BasePolicy):
         max_log_diag: float = 5.0,
         normalize_images: bool = True,
         layer_norm: bool = False,
+        mu_squash: str = "tanh",
     ):
         super().__init__(
             observation_space,
@@ -123,6 +145,8 @@ class NAFNetwork(BasePolicy):
             normalize_images=normalize_images,
             squash_output=True,
         )
+        check_mu_squash(mu_squash)
+        self.mu_squash = mu_squash
         if net_arch is None:
             net_arch = [200, 200]
         self.net_arch = net_arch
@@ -159,8 +183,49 @@ class NAFNetwork(BasePolicy):
     def _latent(self, obs: PyTorchObs) -> th.Tensor:
         return self.trunk(self.extract_features(obs, self.features_extractor))
 
+    def squash_mu(self, mu_raw: th.Tensor) -> th.Tensor:
+        """
+        :param mu_raw: The mu head's output m(x)
+        :return: The greedy action in [-1, 1]: tanh(m(x)), or clip(m(x), -1, 1) with ``mu_squash="clip"``
+        """
+        return th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw.clamp(-1.0, 1.0)
+
+    def raw_mu_bound(self, magnitude: float) -> float:
+        """
+        :param magnitude: A magnitude of the greedy action, in [0, 1)
+        :return: The magnitude of m(x) it corresponds to: atanh of it with ``tanh``, itself with ``clip``
+        """
+        return math.atanh(magnitude) if self.mu_squash == "tanh" else magnitude
+
     def _mu(self, latent: th.Tensor) -> th.Tensor:
-        return th.tanh(self.mu_net(latent))
+        return self.squash_mu(self.mu_net(latent))
+
+    @staticmethod
+    def _advantage(chol: th.Tensor, centre: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        A = -1/2 (u - c)^T L L^T (u - c), computed as -1/2 ||L^T (u - c)||^2: one batched vector-matrix product,
+        without building P.
+
+        :param chol: L(x), shape (batch, n, n)
+        :param centre: Where the quadratic peaks, shape (batch, n)
+        :param actions: Scaled actions u, shape (batch, n)
+        :return: A, shape (batch, 1)
+        """
+        # (u - c)^T L is the row vector (L^T (u - c))^T
+        projected = th.bmm((actions - centre).unsqueeze(1), chol).squeeze(1)
+        return -0.5 * projected.square().sum(dim=1, keepdim=True)
+
+    def _greedy_value(self, latent: th.Tensor) -> th.Tensor:
+        """
+        :param latent: Trunk output
+        :return: Q(x, mu(x)): V(x) with ``tanh`` (mu and L are not computed), V(x) + A(x, clip(m(x))) with ``clip``
+        """
+        values = self.value_net(latent)
+        if self.mu_squash == "tanh":
+            return values
+        chol, _ = self._cholesky(latent)
+        mu_raw = self.mu_net(latent)
+        return values + self._advantage(chol, mu_raw, self.squash_mu(mu_raw))
 
     def _cholesky(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -177,12 +242,22 @@ class NAFNetwork(BasePolicy):
 
     def value(self, obs: PyTorchObs) -> th.Tensor:
         """
-        The state value V(x), without computing mu or L (used for the target network).
+        The state value V(x), without computing mu or L.
 
         :param obs: Observation
         :return: V(x), shape (batch, 1)
         """
         return self.value_net(self._latent(obs))
+
+    def greedy_value(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        max over the actions the policy takes of Q(x, u) = Q(x, mu(x)), the value in the Bellman target: V(x) with
+        ``tanh`` (computed without mu or L), Q(x, clip(m(x))) with ``mu_squash="clip"``.
+
+        :param obs: Observation
+        :return: Q(x, mu(x)), shape (batch, 1)
+        """
+        return self._greedy_value(self._latent(obs))
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -202,26 +277,34 @@ class NAFNetwork(BasePolicy):
 
         :param obs: Observation
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
-        :param next_obs: Next observations (optional): x and x' then go through the features and the value head in one
-            pass, so that in training mode batch normalisation normalises both with the same batch statistics
-            (CrossQ, Bhatt et al. 2024), and ``next_values`` holds V(x')
-        :return: Q-values, values, advantages, log det P, pre-tanh mu (and V(x') with ``next_obs``)
+        :param next_obs: Next observations (optional): x and x' then go through the features in one pass, so that in
+            training mode batch normalisation normalises both with the same batch statistics (CrossQ, Bhatt et al.
+            2024), and ``next_values`` holds Q(x', mu(x')) (see ``greedy_value``)
+        :return: Q-values, values, advantages, log det P, the raw mu head (and Q(x', mu(x')) with ``next_obs``)
         """
         next_values = None
+        batch = actions.shape[0]
         if next_obs is None:
             latent = self._latent(obs)
             values = self.value_net(latent)
         else:
             joint_latent = self._latent(concat_observations(obs, next_obs))
             values, next_values = self.value_net(joint_latent).chunk(2)
-            latent = joint_latent[: actions.shape[0]]
-        chol, log_diag = self._cholesky(latent)
-        mu_pre_tanh = self.mu_net(latent)
-        delta = actions - th.tanh(mu_pre_tanh)
-        # (u - mu)^T L is the row vector (L^T (u - mu))^T
-        projected = th.bmm(delta.unsqueeze(1), chol).squeeze(1)
-        advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
-        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_pre_tanh, next_values)
+            latent = joint_latent[:batch]
+            if self.mu_squash == "clip":
+                # Q(x', clip(m(x'))) needs m and L at x' too: every head runs on the joint batch
+                joint_chol, joint_log_diag = self._cholesky(joint_latent)
+                joint_mu_raw = self.mu_net(joint_latent)
+                next_mu_raw = joint_mu_raw[batch:]
+                next_values = next_values + self._advantage(joint_chol[batch:], next_mu_raw, self.squash_mu(next_mu_raw))
+                chol, log_diag, mu_raw = joint_chol[:batch], joint_log_diag[:batch], joint_mu_raw[:batch]
+        if next_obs is None or self.mu_squash == "tanh":
+            chol, log_diag = self._cholesky(latent)
+            mu_raw = self.mu_net(latent)
+        # The quadratic peaks at mu(x) = tanh(m(x)), or at the unclipped m(x) with mu_squash="clip"
+        centre = th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw
+        advantages = self._advantage(chol, centre, actions)
+        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_raw, next_values)
 
     def mu_and_cholesky(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -258,6 +341,7 @@ class NAFNetwork(BasePolicy):
                 batch_norm=self.batch_norm,
                 layer_norm=self.layer_norm,
                 max_log_diag=self.max_log_diag,
+                mu_squash=self.mu_squash,
                 features_extractor=self.features_extractor,
             )
         )
@@ -291,6 +375,8 @@ class NAFPolicy(BasePolicy):
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
         (``None``: ``{"fused": True}`` for Adam/AdamW on torch >= 2.4)
     :param n_critics: Number of independent NAF networks (1: the paper; 2: clipped double-V targets)
+    :param mu_squash: ``"tanh"`` (the default: mu(x) = tanh(m(x))) or ``"clip"``: a linear m(x) that centres the
+        advantage, the policy acting with clip(m(x), -1, 1) and the target using Q'(x', clip(m'(x'))) (see ``NAFNetwork``)
     """
 
     naf_net: NAFNetwork
@@ -316,6 +402,7 @@ class NAFPolicy(BasePolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
         layer_norm: bool = False,
+        mu_squash: str = "tanh",
     ):
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"NAF needs a Box action space, got {action_space}")
@@ -330,6 +417,7 @@ class NAFPolicy(BasePolicy):
             raise ValueError(f"`max_log_diag` must be > 0, got {max_log_diag}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
             raise ValueError(f"`n_critics` must be an integer >= 1, got {n_critics!r}")
+        check_mu_squash(mu_squash)
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW) and _FUSED_ADAM:
             optimizer_kwargs = {"fused": True}
         super().__init__(
@@ -358,6 +446,7 @@ class NAFPolicy(BasePolicy):
             "batch_norm": self.batch_norm,
             "layer_norm": self.layer_norm,
             "max_log_diag": self.max_log_diag,
+            "mu_squash": mu_squash,
             "normalize_images": normalize_images,
         }
         self._build(lr_schedule)
@@ -443,6 +532,7 @@ class NAFPolicy(BasePolicy):
                 batch_norm=self.net_args["batch_norm"],
                 layer_norm=self.net_args["layer_norm"],
                 max_log_diag=self.net_args["max_log_diag"],
+                mu_squash=self.net_args["mu_squash"],
                 n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
@@ -487,6 +577,7 @@ class MultiInputPolicy(NAFPolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
     :param n_critics: Number of independent NAF networks (2: clipped double-V targets)
+    :param mu_squash: ``"tanh"`` (the default) or ``"clip"`` (see ``NAFPolicy``)
     """
 
     def __init__(
@@ -506,6 +597,7 @@ class MultiInputPolicy(NAFPolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
         layer_norm: bool = False,
+        mu_squash: str = "tanh",
     ):
         super().__init__(
             observation_space,
@@ -523,4 +615,5 @@ class MultiInputPolicy(NAFPolicy):
             optimizer_kwargs,
             n_critics,
             layer_norm,
+            mu_squash,
         )
