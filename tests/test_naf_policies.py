@@ -243,22 +243,29 @@ def test_clip_mode_keeps_a_gradient_on_mu_beyond_the_bounds() -> None:
     assert grads["tanh"] < 1e-4 < grads["clip"]
 
 
-def test_clip_mode_joint_evaluation_gives_the_greedy_value_of_next_observations() -> None:
-    policy = make_policy(3, 2, batch_norm=True, mu_squash="clip")
+@pytest.mark.parametrize("share_trunk", [True, False])
+def test_clip_mode_joint_evaluation_gives_the_greedy_value_of_next_observations(share_trunk: bool) -> None:
+    policy = make_policy(3, 2, batch_norm=True, mu_squash="clip", share_trunk=share_trunk)
     net = policy.naf_net
     obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
     with th.no_grad():
-        net.mu_net.bias.fill_(2.0)
+        (net.mu_net if share_trunk else net.mu_net[-1]).bias.fill_(2.0)  # m(x) beyond the bound
         plain, joint = net.evaluate(obs, actions), net.evaluate(obs, actions, next_obs)
         for a, b in zip(plain[:5], joint[:5], strict=True):
             th.testing.assert_close(a, b)
         th.testing.assert_close(joint.next_values, net.greedy_value(next_obs))
         assert th.all(joint.next_values < net.value(next_obs))
-        # Training mode: every head sees x and x' in one batch
+        # Training mode: every head sees x and x' in one batch (with separate heads, each head's own batch norm too)
         policy.set_training_mode(True)
         joint = net.evaluate(obs, actions, next_obs)
-        stacked = net.greedy_value(th.cat((obs, next_obs)))
-    th.testing.assert_close(joint.next_values, stacked[8:])
+        stacked_obs = th.cat((obs, next_obs))
+        stacked = net.evaluate(stacked_obs, th.cat((actions, actions)))
+        stacked_greedy = net.greedy_value(stacked_obs)
+        alone = net.evaluate(obs, actions)
+    for joint_part, stacked_part in zip(joint[:5], stacked[:5], strict=True):
+        th.testing.assert_close(joint_part, stacked_part[:8])
+    th.testing.assert_close(joint.next_values, stacked_greedy[8:])
+    assert not th.allclose(joint.q_values, alone.q_values)  # x alone has other batch statistics
 
 
 def test_multi_input_policy_uses_combined_extractor() -> None:
@@ -286,6 +293,9 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash="sigmoid")
     with pytest.raises(TypeError, match="`mu_squash` must be a string"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash=None)  # type: ignore[arg-type]
+    assert (
+        type(NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash=np.str_("clip")).mu_squash) is str
+    )
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="n_critics"):
             NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]

@@ -93,6 +93,9 @@ class NaNRewardWrapper(gym.Wrapper):
         {"mu_regularization": 1.0, "mu_regularization_threshold": 0.96},
         {"use_target_network": False},
         {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm=True)},
+        {"mu_regularization": 1.0, "mu_regularization_threshold": 0.9, "policy_kwargs": dict(net_arch=[16], mu_squash="clip")},
+        {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], mu_squash="clip", n_critics=2, batch_norm=True)},
+        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], mu_squash="clip", share_trunk=False)},
         {"learning_rate": LinearSchedule(1e-3, 1e-5, 1.0)},
         {"learning_rate": lambda progress: 1e-3 * progress},
         {"train_freq": (1, "episode"), "gradient_steps": -1},
@@ -503,6 +506,34 @@ def test_without_target_network_the_target_comes_from_the_online_networks_joint_
     assert len(targets) == 2
     th.testing.assert_close(targets[0], expected)
     assert th.equal(targets[0], targets[1])
+
+
+def test_bad_mu_squash_is_a_clear_error_from_the_constructor() -> None:
+    with pytest.raises(ValueError, match="`mu_squash` must be one of"):
+        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash="sigmoid"))
+    with pytest.raises(TypeError, match="`mu_squash` must be a string"):
+        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash=1))
+
+
+def test_clip_mode_without_target_network_regresses_on_the_joint_passs_greedy_value() -> None:
+    policy_kwargs = dict(net_arch=[16], batch_norm=True, mu_squash="clip")
+    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs, "use_target_network": False})
+    model.learn(total_timesteps=150)
+    with th.no_grad():
+        model.naf_net.mu_net.bias.fill_(3.0)
+    targets = _record_bellman_targets(model)
+    th.manual_seed(123)
+    batch = model.replay_buffer.sample(32)
+    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    net = model.naf_net
+    with th.no_grad():
+        net.set_training_mode(True)
+        stacked = th.cat((batch.observations, batch.next_observations))
+        next_greedy = net.greedy_value(stacked)[32:]
+        assert th.all(next_greedy < net.value(stacked)[32:])
+    expected = batch.rewards + (1 - batch.dones) * model.gamma * next_greedy
+    model.train(gradient_steps=1, batch_size=32)
+    th.testing.assert_close(targets[0], expected)
 
 
 def test_clip_mode_target_is_the_target_networks_value_of_the_clipped_action() -> None:

@@ -152,6 +152,7 @@ def test_policy_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: d
     np.testing.assert_allclose(actions, policy.predict(obs, deterministic=True)[0], atol=1e-6)
     assert policy.batch_norm == policy_kwargs.get("batch_norm", False)
     assert policy.layer_norm == policy_kwargs.get("layer_norm", False)
+    assert policy.mu_squash == policy.naf_net.mu_squash == policy_kwargs.get("mu_squash", "tanh")
     for key, value in model.policy.state_dict().items():
         th.testing.assert_close(policy.state_dict()[key], value)
 
@@ -160,7 +161,8 @@ def test_multi_input_policy_save_load(tmp_path: pathlib.Path) -> None:
     from stable_baselines3.common.envs import SimpleMultiObsEnv
 
     env = SimpleMultiObsEnv(random_start=False, discrete_actions=False)
-    model = NAF("MultiInputPolicy", env, learning_starts=10, batch_size=4, buffer_size=100, policy_kwargs=dict(net_arch=[8]))
+    policy_kwargs = dict(net_arch=[8], mu_squash="clip")
+    model = NAF("MultiInputPolicy", env, learning_starts=10, batch_size=4, buffer_size=100, policy_kwargs=policy_kwargs)
     model.learn(total_timesteps=20)
     obs = env.reset()[0]
     action, _ = model.predict(obs, deterministic=True)
@@ -169,3 +171,4 @@ def test_multi_input_policy_save_load(tmp_path: pathlib.Path) -> None:
     model.policy.save(tmp_path / "policy_dict.pth")
     policy = MultiInputPolicy.load(tmp_path / "policy_dict.pth")
     np.testing.assert_allclose(action, policy.predict(obs, deterministic=True)[0], atol=1e-6)
+    assert policy.mu_squash == "clip"

@@ -97,7 +97,8 @@ class NAF(OffPolicyAlgorithm):
     Normalized Advantage Functions (NAF), continuous Q-learning with a quadratic advantage.
 
     Q(x, u) = V(x) - 1/2 (u - mu(x))^T P(x) (u - mu(x)) with P = L L^T, so the greedy action is mu(x)
-    in closed form and one network is trained by regression on y = r + gamma V'(x').
+    in closed form and one network is trained by regression on y = r + gamma V'(x') (with the policy kwarg
+    ``mu_squash="clip"``: mu(x) = clip(m(x), -1, 1) for a linear m(x), and y = r + gamma Q'(x', mu'(x'))).
 
     Paper: Gu, Lillicrap, Sutskever, Levine, "Continuous Deep Q-Learning with Model-based Acceleration",
     ICML 2016, https://arxiv.org/abs/1603.00748 (Algorithm 1, section 4).
@@ -128,22 +129,25 @@ class NAF(OffPolicyAlgorithm):
     :param exploration_noise_scale: The scale c of the NAF-P covariance (>= 0)
     :param loss_type: ``"mse"`` (the paper) or ``"huber"`` (smooth L1) regression loss on the Bellman target
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
-    :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs added to the loss (0: none,
-        as in the paper). It pulls mu(x) away from tanh's flat tails, where the regression barely moves it.
+    :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs m(x) (the linear head with
+        ``mu_squash="clip"``) added to the loss (0: none, as in the paper). It pulls mu(x) away from tanh's flat
+        tails, where the regression barely moves it (with ``clip``: keeps m(x) from drifting far outside the box).
     :param mu_regularization_threshold: Where the penalty starts, as a magnitude of mu(x) in [0, 1): only the part of
         a pre-``tanh`` output beyond ``atanh(threshold)`` is penalised, ``lambda * mean(relu(|m| - atanh(t))^2)``.
         0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96]. With
         ``policy_kwargs=dict(mu_squash="clip")`` (a linear mu head) the penalty is ``lambda * mean(relu(|m| - t)^2)``.
     :param use_target_network: Whether the Bellman target takes V'(x') from the target network (``True``, the paper;
         Q'(x', clip(m'(x'))) with ``mu_squash="clip"``).
-        With ``False`` it takes V(x') from the online network itself, detached, computed in the same training-mode
-        forward pass as Q(x, u) (x and x' stacked in one batch, so batch normalisation sees both with the same
-        statistics: CrossQ, Bhatt et al. 2024). The target network is still Polyak-averaged, but the loss ignores it.
+        With ``False`` it takes V(x') (Q(x', mu(x')) with ``clip``) from the online network itself, detached,
+        computed in the same training-mode forward pass as Q(x, u) (x and x' stacked in one batch, so batch
+        normalisation sees both with the same statistics: CrossQ, Bhatt et al. 2024). The target network is still
+        Polyak-averaged, but the loss ignores it.
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
     :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``, ``share_trunk``,
-        ``batch_norm``, ``layer_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...)
+        ``batch_norm``, ``layer_norm``, ``max_log_diag``, ``mu_squash``, ``n_critics``, ``activation_fn``,
+        ``optimizer_kwargs``, ...)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.

@@ -24,7 +24,8 @@ class NAFOutput(NamedTuple):
 
     :param q_values: Q(x, u) = V(x) + A(x, u), shape (batch, 1)
     :param values: V(x), shape (batch, 1)
-    :param advantages: A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), shape (batch, 1)
+    :param advantages: A(x, u) = -1/2 (u - c)^T P(x) (u - c) with c = mu(x) = tanh(m(x)), or c = m(x) with
+        ``mu_squash="clip"``, shape (batch, 1)
     :param log_det: log det P(x), shape (batch,)
     :param mu_raw: The mu head's output before ``tanh`` or clipping, shape (batch, action_dim)
     :param next_values: Q(x', mu(x')) from the same forward pass (V(x') with ``tanh``), shape (batch, 1), when next
@@ -39,9 +40,10 @@ class NAFOutput(NamedTuple):
     next_values: th.Tensor | None = None
 
 
-def check_mu_squash(mu_squash: Any) -> None:
+def check_mu_squash(mu_squash: Any) -> str:
     """
     :param mu_squash: The ``mu_squash`` argument
+    :return: It, as a plain ``str``
     :raises TypeError: if it is not a string
     :raises ValueError: if it is not one of ``MU_SQUASHES``
     """
@@ -49,6 +51,7 @@ def check_mu_squash(mu_squash: Any) -> None:
         raise TypeError(f"`mu_squash` must be a string, one of {MU_SQUASHES}, got {mu_squash!r}")
     if mu_squash not in MU_SQUASHES:
         raise ValueError(f"`mu_squash` must be one of {MU_SQUASHES}, got {mu_squash!r}")
+    return str(mu_squash)
 
 
 def concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
@@ -104,7 +107,8 @@ class NAFNetwork(BasePolicy):
     is a concave quadratic with its maximum at mu(x), mu(x) is also the argmax of Q over that box. With
     ``mu_squash="clip"`` the mu head stays linear: the advantage is centred on that unbounded m(x), so its gradient
     does not vanish when the best action lies on a bound (``tanh``'s does, in its flat tails), and the policy acts
-    with clip(m(x), -1, 1). The greedy value is then Q(x, clip(m(x))) <= V(x), the value of the action taken.
+    with clip(m(x), -1, 1). The greedy value is then Q(x, clip(m(x))) <= V(x), the value of the action taken; for
+    more than one action dimension with a non-diagonal P, clip(m(x)) need not be the argmax of Q over the box.
 
     :param observation_space: Observation space
     :param action_space: Action space (a bounded ``Box``)
@@ -145,8 +149,7 @@ class NAFNetwork(BasePolicy):
             normalize_images=normalize_images,
             squash_output=True,
         )
-        check_mu_squash(mu_squash)
-        self.mu_squash = mu_squash
+        self.mu_squash = check_mu_squash(mu_squash)
         if net_arch is None:
             net_arch = [200, 200]
         self.net_arch = net_arch
@@ -251,8 +254,8 @@ class NAFNetwork(BasePolicy):
 
     def greedy_value(self, obs: PyTorchObs) -> th.Tensor:
         """
-        max over the actions the policy takes of Q(x, u) = Q(x, mu(x)), the value in the Bellman target: V(x) with
-        ``tanh`` (computed without mu or L), Q(x, clip(m(x))) with ``mu_squash="clip"``.
+        Q at the action the policy takes, Q(x, mu(x)), the value in the Bellman target: V(x) with ``tanh`` (computed
+        without mu or L), Q(x, clip(m(x))) with ``mu_squash="clip"``.
 
         :param obs: Observation
         :return: Q(x, mu(x)), shape (batch, 1)
@@ -272,8 +275,8 @@ class NAFNetwork(BasePolicy):
         """
         Q(x, u) and its parts for scaled actions ``u`` (Gu et al., section 4).
 
-        The quadratic form is computed as A = -1/2 ||L^T (u - mu)||^2, which needs one batched
-        vector-matrix product instead of building P.
+        The quadratic form is computed as A = -1/2 ||L^T (u - c)||^2, which needs one batched vector-matrix product
+        instead of building P; c = mu(x), or the unclipped m(x) with ``mu_squash="clip"``.
 
         :param obs: Observation
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
@@ -417,7 +420,7 @@ class NAFPolicy(BasePolicy):
             raise ValueError(f"`max_log_diag` must be > 0, got {max_log_diag}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
             raise ValueError(f"`n_critics` must be an integer >= 1, got {n_critics!r}")
-        check_mu_squash(mu_squash)
+        mu_squash = check_mu_squash(mu_squash)
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW) and _FUSED_ADAM:
             optimizer_kwargs = {"fused": True}
         super().__init__(
@@ -436,6 +439,7 @@ class NAFPolicy(BasePolicy):
         self.batch_norm = batch_norm
         self.layer_norm = layer_norm
         self.max_log_diag = max_log_diag
+        self.mu_squash = mu_squash
         self.n_critics = n_critics
         self.net_args = {
             "observation_space": self.observation_space,
