@@ -285,25 +285,20 @@ class NAFNetwork(BasePolicy):
             2024), and ``next_values`` holds Q(x', mu(x')) (see ``greedy_value``)
         :return: Q-values, values, advantages, log det P, the raw mu head (and Q(x', mu(x')) with ``next_obs``)
         """
-        next_values = None
         batch = actions.shape[0]
-        if next_obs is None:
-            latent = self._latent(obs)
-            values = self.value_net(latent)
-        else:
-            joint_latent = self._latent(concat_observations(obs, next_obs))
-            values, next_values = self.value_net(joint_latent).chunk(2)
-            latent = joint_latent[:batch]
-            if self.mu_squash == "clip":
-                # Q(x', clip(m(x'))) needs m and L at x' too: every head runs on the joint batch
-                joint_chol, joint_log_diag = self._cholesky(joint_latent)
-                joint_mu_raw = self.mu_net(joint_latent)
-                next_mu_raw = joint_mu_raw[batch:]
-                next_values = next_values + self._advantage(joint_chol[batch:], next_mu_raw, self.squash_mu(next_mu_raw))
-                chol, log_diag, mu_raw = joint_chol[:batch], joint_log_diag[:batch], joint_mu_raw[:batch]
-        if next_obs is None or self.mu_squash == "tanh":
-            chol, log_diag = self._cholesky(latent)
-            mu_raw = self.mu_net(latent)
+        latent = self._latent(obs if next_obs is None else concat_observations(obs, next_obs))
+        all_values = self.value_net(latent)
+        # With next_obs only the value head needs x' (V(x')), unless mu_squash="clip": Q(x', clip(m(x'))) needs m and L
+        # at x' too, so every head runs on the joint batch
+        clip_next = next_obs is not None and self.mu_squash == "clip"
+        head_latent = latent if clip_next else latent[:batch]
+        all_chol, all_log_diag = self._cholesky(head_latent)
+        all_mu_raw = self.mu_net(head_latent)
+        next_values = None if next_obs is None else all_values[batch:]
+        if clip_next:
+            next_mu_raw = all_mu_raw[batch:]
+            next_values = all_values[batch:] + self._advantage(all_chol[batch:], next_mu_raw, self.squash_mu(next_mu_raw))
+        values, chol, log_diag, mu_raw = all_values[:batch], all_chol[:batch], all_log_diag[:batch], all_mu_raw[:batch]
         # The quadratic peaks at mu(x) = tanh(m(x)), or at the unclipped m(x) with mu_squash="clip"
         centre = th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw
         advantages = self._advantage(chol, centre, actions)
