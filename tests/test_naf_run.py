@@ -15,6 +15,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import SimpleMultiObsEnv
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.td3.policies import TD3Policy
@@ -451,6 +452,14 @@ def _record_bellman_targets(model: NAF) -> list[th.Tensor]:
     return targets
 
 
+def _fix_minibatch(model: NAF, batch_size: int = 32) -> ReplayBufferSamples:
+    """Draw one minibatch and make ``model.replay_buffer.sample`` return it from now on, so the next ``train()`` uses it."""
+    th.manual_seed(123)
+    batch = model.replay_buffer.sample(batch_size)  # type: ignore[union-attr]
+    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign, union-attr]
+    return batch
+
+
 def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polyak() -> None:
     model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], n_critics=2), "tau": 0.5})
     model.learn(total_timesteps=150)
@@ -460,11 +469,9 @@ def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polya
         twin_target.value_net.bias.add_(3.0)
         model.naf_net_target.value_net.bias.sub_(1.0)
     targets = _record_bellman_targets(model)
-    th.manual_seed(123)
-    batch = model.replay_buffer.sample(32)
-    before = [p.clone() for p in twin_target.parameters()]
     sample = model.replay_buffer.sample
-    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    batch = _fix_minibatch(model)
+    before = [p.clone() for p in twin_target.parameters()]
     with th.no_grad():
         first = model.naf_net_target.value(batch.next_observations)
         second = twin_target.value(batch.next_observations)
@@ -489,9 +496,7 @@ def test_without_target_network_the_target_comes_from_the_online_networks_joint_
         for target in model.policy.target_nets():
             target.value_net.bias.add_(100.0)
     targets = _record_bellman_targets(model)
-    th.manual_seed(123)
-    batch = model.replay_buffer.sample(32)
-    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    batch = _fix_minibatch(model)
     # V(x') of each online network in training mode, with x and x' normalised together (one batch of 64)
     joint = th.cat((batch.observations, batch.next_observations))
     expected_next = []
@@ -522,9 +527,7 @@ def test_clip_mode_without_target_network_regresses_on_the_joint_passs_greedy_va
     with th.no_grad():
         model.naf_net.mu_net.bias.fill_(3.0)
     targets = _record_bellman_targets(model)
-    th.manual_seed(123)
-    batch = model.replay_buffer.sample(32)
-    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    batch = _fix_minibatch(model)
     net = model.naf_net
     with th.no_grad():
         net.set_training_mode(True)
@@ -543,9 +546,7 @@ def test_clip_mode_target_is_the_target_networks_value_of_the_clipped_action() -
     with th.no_grad():
         model.naf_net_target.mu_net.bias.fill_(3.0)  # m'(x') beyond the bound, so Q'(x', clip(m')) < V'(x')
     targets = _record_bellman_targets(model)
-    th.manual_seed(123)
-    batch = model.replay_buffer.sample(32)
-    model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign]
+    batch = _fix_minibatch(model)
     target_net = model.naf_net_target
     with th.no_grad():
         mu = target_net(batch.next_observations)

@@ -227,7 +227,15 @@ class NAFNetwork(BasePolicy):
         if self.mu_squash == "tanh":
             return values
         chol, _ = self._cholesky(latent)
-        mu_raw = self.mu_net(latent)
+        return self._value_of_clipped_mu(values, chol, self.mu_net(latent))
+
+    def _value_of_clipped_mu(self, values: th.Tensor, chol: th.Tensor, mu_raw: th.Tensor) -> th.Tensor:
+        """
+        :param values: V(x), shape (batch, 1)
+        :param chol: L(x), shape (batch, n, n)
+        :param mu_raw: The linear mu head m(x), shape (batch, n)
+        :return: Q(x, clip(m(x))) = V(x) + A(x, clip(m(x))) for ``mu_squash="clip"``, shape (batch, 1)
+        """
         return values + self._advantage(chol, mu_raw, self.squash_mu(mu_raw))
 
     def _cholesky(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -296,8 +304,7 @@ class NAFNetwork(BasePolicy):
         all_mu_raw = self.mu_net(head_latent)
         next_values = None if next_obs is None else all_values[batch:]
         if clip_next:
-            next_mu_raw = all_mu_raw[batch:]
-            next_values = all_values[batch:] + self._advantage(all_chol[batch:], next_mu_raw, self.squash_mu(next_mu_raw))
+            next_values = self._value_of_clipped_mu(all_values[batch:], all_chol[batch:], all_mu_raw[batch:])
         values, chol, log_diag, mu_raw = all_values[:batch], all_chol[:batch], all_log_diag[:batch], all_mu_raw[:batch]
         # The quadratic peaks at mu(x) = tanh(m(x)), or at the unclipped m(x) with mu_squash="clip"
         centre = th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw
