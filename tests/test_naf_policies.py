@@ -1,5 +1,7 @@
 """The quadratic NAF head: P symmetric positive definite, Q(x, mu) = V, argmax_u Q = mu, NAF-P noise covariance."""
 
+from copy import deepcopy
+
 import numpy as np
 import pytest
 import torch as th
@@ -8,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.utils import ConstantSchedule
 
+from sb3_skilltree.common.torch_layers import BatchRenorm1d
 from sb3_skilltree.naf.policies import MultiInputPolicy, NAFNetwork, NAFPolicy
 
 
@@ -155,12 +158,16 @@ def test_naf_p_noise_has_covariance_c_times_inverse_p() -> None:
     th.testing.assert_close(empirical, expected, rtol=0.05, atol=5e-4)
 
 
-def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist() -> None:
-    policy = make_policy(3, 2, batch_norm=True, share_trunk=False)
+@pytest.mark.parametrize("batch_norm, norm_class", [(True, th.nn.BatchNorm1d), ("renorm", BatchRenorm1d)])
+def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist(batch_norm: bool | str, norm_class: type) -> None:
+    policy = make_policy(3, 2, batch_norm=batch_norm, share_trunk=False)
     assert not policy.naf_net_target.training
     for p, p_target in zip(policy.naf_net.parameters(), policy.naf_net_target.parameters(), strict=True):
         assert th.equal(p, p_target) and p is not p_target
-    assert any(isinstance(m, th.nn.BatchNorm1d) for m in policy.naf_net.modules())
+    assert sum(isinstance(m, norm_class) for m in policy.naf_net.modules()) == 9  # input + 2 hidden, 3 heads
+    assert not any(
+        isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)) and not isinstance(m, norm_class) for m in policy.naf_net.modules()
+    )
     policy.set_training_mode(True)
     assert policy.naf_net.training and not policy.naf_net_target.training
 
@@ -180,8 +187,9 @@ def test_layer_norm_does_not_depend_on_the_batch_or_the_mode() -> None:
 
 
 @pytest.mark.parametrize("share_trunk", [True, False])
-def test_joint_evaluation_with_next_observations(share_trunk: bool) -> None:
-    policy = make_policy(3, 2, batch_norm=True, share_trunk=share_trunk)
+@pytest.mark.parametrize("batch_norm", [True, "renorm"])
+def test_joint_evaluation_with_next_observations(share_trunk: bool, batch_norm: bool | str) -> None:
+    policy = make_policy(3, 2, batch_norm=batch_norm, share_trunk=share_trunk)
     obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
     net = policy.naf_net
     with th.no_grad():
@@ -191,9 +199,12 @@ def test_joint_evaluation_with_next_observations(share_trunk: bool) -> None:
         for a, b in zip(plain[:5], joint[:5], strict=True):
             th.testing.assert_close(a, b)
         th.testing.assert_close(joint.next_values, net.value(next_obs))
-        # Training mode: V(x) and V(x') are those of the stacked batch (one set of batch statistics)
+        # Training mode: V(x) and V(x') are those of the stacked batch (one set of batch statistics); each pass
+        # moves the running statistics, which batch renormalisation reads, so both start from the same ones
         policy.set_training_mode(True)
+        state = deepcopy(net.state_dict())
         joint = net.evaluate(obs, actions, next_obs)
+        net.load_state_dict(state)
         stacked_values = net.value(th.cat((obs, next_obs)))
     th.testing.assert_close(joint.values, stacked_values[:8])
     th.testing.assert_close(joint.next_values, stacked_values[8:])
@@ -286,9 +297,13 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[16, -1])
     with pytest.raises(ValueError, match="max_log_diag"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), max_log_diag=0.0)
-    for name in ("batch_norm", "layer_norm", "share_trunk"):
+    for name in ("layer_norm", "share_trunk"):
         with pytest.raises(TypeError, match=f"`{name}` must be a bool"):
             NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), **{name: "yes"})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
+        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm="yes")
+    with pytest.raises(TypeError, match="`batch_norm` must be a bool or 'renorm'"):
+        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm=1)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="`mu_squash` must be one of"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash="sigmoid")
     with pytest.raises(TypeError, match="`mu_squash` must be a string"):

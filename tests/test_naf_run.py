@@ -20,6 +20,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_skilltree.common.torch_layers import BatchRenorm1d
 from sb3_skilltree.naf import NAF, MlpPolicy, MultiInputPolicy
 
 
@@ -94,6 +95,8 @@ class NaNRewardWrapper(gym.Wrapper):
         {"mu_regularization": 1.0, "mu_regularization_threshold": 0.96},
         {"use_target_network": False},
         {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm=True)},
+        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], batch_norm="renorm")},
+        {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm="renorm")},
         {"mu_regularization": 1.0, "mu_regularization_threshold": 0.9, "policy_kwargs": dict(net_arch=[16], mu_squash="clip")},
         {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], mu_squash="clip", n_critics=2, batch_norm=True)},
         {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], mu_squash="clip", share_trunk=False)},
@@ -120,17 +123,19 @@ def test_run_options(kwargs: dict) -> None:
 
 
 @pytest.mark.parametrize("share_trunk", [True, False])
-@pytest.mark.parametrize("batch_norm", [True, False])
+@pytest.mark.parametrize("batch_norm", [True, False, "renorm"])
 @pytest.mark.parametrize("layer_norm", [True, False])
-def test_run_network_variants(share_trunk: bool, batch_norm: bool, layer_norm: bool) -> None:
+def test_run_network_variants(share_trunk: bool, batch_norm: bool | str, layer_norm: bool) -> None:
     policy_kwargs = dict(net_arch=[16, 16], share_trunk=share_trunk, batch_norm=batch_norm, layer_norm=layer_norm)
     model = NAF(MlpPolicy, "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs})
     model.learn(total_timesteps=300)
-    n_bn = sum(isinstance(m, th.nn.BatchNorm1d) for m in model.naf_net.modules())
+    norm_class = BatchRenorm1d if batch_norm == "renorm" else th.nn.BatchNorm1d
+    n_bn = sum(isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)) for m in model.naf_net.modules())
+    assert all(isinstance(m, norm_class) for m in model.naf_net.modules() if isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)))
     n_ln = sum(isinstance(m, th.nn.LayerNorm) for m in model.naf_net.modules())
     n_mlps = 1 if share_trunk else 3
     # batch norm on the input, and on both hidden layers unless layer norm takes their place
-    assert n_bn == n_mlps * batch_norm * (1 if layer_norm else 3)
+    assert n_bn == n_mlps * bool(batch_norm) * (1 if layer_norm else 3)
     assert n_ln == n_mlps * layer_norm * 2
     assert len(model.batch_norm_stats) == (0 if not batch_norm else len(model.batch_norm_stats_target))
     assert all(th.isfinite(p).all() for p in model.policy.parameters())

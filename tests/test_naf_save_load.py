@@ -21,6 +21,7 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
     pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
+    pytest.param(dict(net_arch=[16], batch_norm="renorm"), {"use_target_network": False}, id="renorm-joint"),
     pytest.param(
         dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {"use_target_network": False}, id="layernorm-joint"
     ),
@@ -94,10 +95,11 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
     )
 
 
-def test_target_network_and_batch_norm_stats_survive_save_load(tmp_path: pathlib.Path) -> None:
-    model = make_model(dict(net_arch=[16], batch_norm=True), {})
+@pytest.mark.parametrize("batch_norm", [True, "renorm"])
+def test_target_network_and_batch_norm_stats_survive_save_load(tmp_path: pathlib.Path, batch_norm: bool | str) -> None:
+    model = make_model(dict(net_arch=[16], batch_norm=batch_norm), {})
     target_state = deepcopy(model.naf_net_target.state_dict())
-    assert any("running_mean" in k for k in target_state)
+    assert any("running_mean" in k for k in target_state) and any("running_var" in k for k in target_state)
     model.save(tmp_path / "naf_bn")
     loaded = NAF.load(tmp_path / "naf_bn")
     for key, value in target_state.items():

@@ -11,6 +11,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_skilltree.common.torch_layers import build_mlp, check_batch_norm
+
 #: How mu(x) is brought into the scaled action space [-1, 1] (``mu_squash``)
 MU_SQUASHES = ("tanh", "clip")
 
@@ -67,37 +69,6 @@ def concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
     return th.cat((first, second))
 
 
-def build_mlp(
-    input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool, layer_norm: bool = False
-) -> nn.Sequential:
-    """
-    Hidden layers of one MLP: ``Linear -> [BatchNorm1d | LayerNorm] -> activation`` per entry of ``net_arch``.
-
-    With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6). With ``layer_norm``
-    the hidden layers use layer normalisation instead of batch normalisation (the input keeps its batch
-    normalisation when ``batch_norm`` is also set): per-sample statistics, the same in training and evaluation.
-
-    :param input_dim: Size of the input features
-    :param net_arch: Width of each hidden layer (may be empty)
-    :param activation_fn: Activation function class
-    :param batch_norm: Whether to add batch normalisation on the input (and after every hidden ``Linear``,
-        unless ``layer_norm``)
-    :param layer_norm: Whether to add layer normalisation after every hidden ``Linear``
-    :return: The hidden layers (the output width is ``net_arch[-1]``, or ``input_dim`` when empty)
-    """
-    layers: list[nn.Module] = [nn.BatchNorm1d(input_dim)] if batch_norm else []
-    last_dim = input_dim
-    for width in net_arch:
-        layers.append(nn.Linear(last_dim, width))
-        if layer_norm:
-            layers.append(nn.LayerNorm(width))
-        elif batch_norm:
-            layers.append(nn.BatchNorm1d(width))
-        layers.append(activation_fn())
-        last_dim = width
-    return nn.Sequential(*layers)
-
-
 class NAFNetwork(BasePolicy):
     """
     The NAF Q-network: a state value V(x), a greedy action mu(x) and the Cholesky factor L(x) of the
@@ -117,7 +88,8 @@ class NAFNetwork(BasePolicy):
     :param net_arch: Hidden layer widths, of the shared trunk or of each head's MLP
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding three linear heads (``True``) or one MLP per head (``False``, as in the paper)
-    :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
     :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
@@ -136,7 +108,7 @@ class NAFNetwork(BasePolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool = False,
+        batch_norm: bool | str = False,
         max_log_diag: float = 5.0,
         normalize_images: bool = True,
         layer_norm: bool = False,
@@ -368,7 +340,8 @@ class NAFPolicy(BasePolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the V, mu and L heads (``True``, faster) or one MLP per head
         (``False``, as in the paper)
-    :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
     :param layer_norm: Whether to use layer normalisation after every hidden ``Linear`` instead of batch
         normalisation (with ``batch_norm`` too, the input stays batch-normalised)
     :param max_log_diag: Bound on the log of L's diagonal entries (so P's eigenvalues stay within
@@ -398,7 +371,7 @@ class NAFPolicy(BasePolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool = False,
+        batch_norm: bool | str = False,
         max_log_diag: float = 5.0,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -415,7 +388,8 @@ class NAFPolicy(BasePolicy):
             net_arch = [200, 200]
         if not isinstance(net_arch, list) or not all(isinstance(w, int) and w > 0 for w in net_arch):
             raise ValueError(f"`net_arch` must be a list of positive ints (hidden widths), got {net_arch!r}")
-        for name, flag in (("batch_norm", batch_norm), ("layer_norm", layer_norm), ("share_trunk", share_trunk)):
+        batch_norm = check_batch_norm(batch_norm)
+        for name, flag in (("layer_norm", layer_norm), ("share_trunk", share_trunk)):
             if not isinstance(flag, bool):
                 raise TypeError(f"`{name}` must be a bool, got {flag!r}")
         if not max_log_diag > 0:
@@ -574,7 +548,8 @@ class MultiInputPolicy(NAFPolicy):
     :param net_arch: Hidden layer widths
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the three heads (``True``) or one MLP per head (``False``)
-    :param batch_norm: Whether to use batch normalisation on the input and hidden layers
+    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
     :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal entries
     :param features_extractor_class: Features extractor to use (``CombinedExtractor`` by default)
@@ -594,7 +569,7 @@ class MultiInputPolicy(NAFPolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool = False,
+        batch_norm: bool | str = False,
         max_log_diag: float = 5.0,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,

@@ -1,0 +1,1 @@
+"""Building blocks shared across the package (torch layers)."""
