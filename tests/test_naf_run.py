@@ -518,11 +518,15 @@ def test_without_target_network_the_target_comes_from_the_online_networks_joint_
     assert th.equal(targets[0], targets[1])
 
 
-def test_bad_mu_squash_is_a_clear_error_from_the_constructor() -> None:
+def test_bad_mu_squash_or_batch_norm_is_a_clear_error_from_the_constructor() -> None:
     with pytest.raises(ValueError, match="`mu_squash` must be one of"):
         NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash="sigmoid"))
     with pytest.raises(TypeError, match="`mu_squash` must be a string"):
         NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash=1))
+    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
+        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(batch_norm="batch_renorm"))
+    with pytest.raises(TypeError, match="`batch_norm` must be a bool or 'renorm'"):
+        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(batch_norm=1))
 
 
 def test_clip_mode_without_target_network_regresses_on_the_joint_passs_greedy_value() -> None:
