@@ -54,7 +54,9 @@ default: &cheetah-defaults
 # lin_1e-3 and noise_std 0.2 were behind on seed 0; net_arch [512, 512] saturated on seeds 1 and 2 (seed 0 3431), and
 # with round 16's penalty and max_log_diag gave 4255 and -216 (a dip from 70k) on seeds 1 and 2. Round 19: DDPG rerun
 # on that VM gave 3840 (3452, 4083, 3986), below this entry there; policy_kwargs mu_squash "clip" with mu_regularization
-# 1.0 from 0.9 gave 2665 (2784, 4088, 1123), gamma 0.98 3422 on seed 0.
+# 1.0 from 0.9 gave 2665 (2784, 4088, 1123), gamma 0.98 3422 on seed 0. Round 20: batch_norm "renorm" led this entry
+# from 40k to 90k on that VM, then seed 1 collapsed at 100k: 2630 (4440, -335, 3783); with round 16's stabilisers 3857
+# (2141, 4529, 4902), no saturation but slower.
 # The courses keep the block above: their experiments in docs/results.md ran with it, and NAF with batch norm
 # flipped in every episode on CheetahWalk-v0 with terminate_when_flipped (80k steps, docs/results.md).
 HalfCheetah-v5:
