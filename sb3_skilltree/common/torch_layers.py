@@ -22,7 +22,7 @@ def check_batch_norm(batch_norm: Any) -> bool | str:
         raise TypeError(f"`batch_norm` must be a bool or 'renorm', got {batch_norm!r}")
     if batch_norm != "renorm":
         raise ValueError(f"`batch_norm` must be one of {BATCH_NORMS}, got {batch_norm!r}")
-    return batch_norm
+    return str(batch_norm)
 
 
 class BatchRenorm1d(nn.Module):

@@ -89,7 +89,7 @@ class NAFNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding three linear heads (``True``) or one MLP per head (``False``, as in the paper)
     :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
     :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
@@ -341,7 +341,7 @@ class NAFPolicy(BasePolicy):
     :param share_trunk: One MLP feeding the V, mu and L heads (``True``, faster) or one MLP per head
         (``False``, as in the paper)
     :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
     :param layer_norm: Whether to use layer normalisation after every hidden ``Linear`` instead of batch
         normalisation (with ``batch_norm`` too, the input stays batch-normalised)
     :param max_log_diag: Bound on the log of L's diagonal entries (so P's eigenvalues stay within
@@ -549,7 +549,7 @@ class MultiInputPolicy(NAFPolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the three heads (``True``) or one MLP per head (``False``)
     :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: training and evaluation outputs agree)
+        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
     :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
     :param max_log_diag: Bound on the log of L's diagonal entries
     :param features_extractor_class: Features extractor to use (``CombinedExtractor`` by default)
