@@ -106,6 +106,22 @@ def test_bad_arguments_are_named(kwargs: dict, match: str) -> None:
         BatchRenorm1d(**{"num_features": 4, **kwargs})
 
 
+@pytest.mark.parametrize("name", ["eps", "momentum", "r_max", "d_max"])
+@pytest.mark.parametrize("bad", [None, "3", True])
+def test_non_numbers_are_named(name: str, bad: object) -> None:
+    with pytest.raises(TypeError, match=f"`{name}` must be a number"):
+        BatchRenorm1d(4, **{name: bad})
+
+
+def test_lower_clips_bind_for_a_narrow_batch_below_the_running_mean() -> None:
+    layer = make_layer(warmup_steps=0, r_max=2.0, d_max=1.0)
+    set_running_stats(layer, th.full((4,), 10.0), th.full((4,), 4.0))
+    x = th.randn(32, 4) * 0.01  # std_B / std ~ 0.005 < 1 / r_max, (mean_B - mean) / std ~ -5 < -d_max
+    std_b = (x.var(0, unbiased=False) + layer.eps).sqrt()
+    x_hat = (x - x.mean(0)) / std_b * 0.5 - 1.0
+    th.testing.assert_close(layer(x), x_hat * layer.weight + layer.bias)
+
+
 def test_bad_inputs_are_named() -> None:
     layer = BatchRenorm1d(4)
     with pytest.raises(ValueError, match=r"shape \(batch, 4\)"):

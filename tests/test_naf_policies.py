@@ -304,6 +304,9 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm="yes")
     with pytest.raises(TypeError, match="`batch_norm` must be a bool or 'renorm'"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm=1)  # type: ignore[arg-type]
+    policy = make_policy(3, 2)
+    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
+        NAFNetwork(**policy._update_features_extractor({**policy.net_args, "batch_norm": "Renorm"}))
     with pytest.raises(ValueError, match="`mu_squash` must be one of"):
         NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash="sigmoid")
     with pytest.raises(TypeError, match="`mu_squash` must be a string"):

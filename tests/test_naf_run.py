@@ -137,7 +137,7 @@ def test_run_network_variants(share_trunk: bool, batch_norm: bool | str, layer_n
     # batch norm on the input, and on both hidden layers unless layer norm takes their place
     assert n_bn == n_mlps * bool(batch_norm) * (1 if layer_norm else 3)
     assert n_ln == n_mlps * layer_norm * 2
-    assert len(model.batch_norm_stats) == (0 if not batch_norm else len(model.batch_norm_stats_target))
+    assert len(model.batch_norm_stats) == len(model.batch_norm_stats_target) == (2 * n_bn if batch_norm else 0)
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 

@@ -38,7 +38,7 @@ class BatchRenorm1d(nn.Module):
 
     The clips are opened gradually: ``r_max`` grows linearly from 1 and ``d_max`` from 0 over the first
     ``warmup_steps`` training batches, so the layer starts as batch normalisation while the running statistics
-    are still poor.
+    are still poor (Ioffe ramps them too; CrossQ switches from batch normalisation to the full clips at once).
 
     :param num_features: Number of features (the size of the last dimension)
     :param eps: Added to the variances before the square root
@@ -64,6 +64,9 @@ class BatchRenorm1d(nn.Module):
         super().__init__()
         if isinstance(num_features, bool) or not isinstance(num_features, int) or num_features < 1:
             raise ValueError(f"`num_features` must be a positive int, got {num_features!r}")
+        for name, value in (("eps", eps), ("momentum", momentum), ("r_max", r_max), ("d_max", d_max)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise TypeError(f"`{name}` must be a number, got {value!r}")
         if not eps > 0:
             raise ValueError(f"`eps` must be > 0, got {eps}")
         if not 0 < momentum <= 1:

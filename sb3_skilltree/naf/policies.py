@@ -128,7 +128,7 @@ class NAFNetwork(BasePolicy):
         self.activation_fn = activation_fn
         self.features_dim = features_dim
         self.share_trunk = share_trunk
-        self.batch_norm = batch_norm
+        self.batch_norm = check_batch_norm(batch_norm)
         self.layer_norm = layer_norm
         self.max_log_diag = float(max_log_diag)
         self.action_dim = n = int(np.prod(action_space.shape))
@@ -136,7 +136,7 @@ class NAFNetwork(BasePolicy):
 
         # V, mu and the n(n+1)/2 entries of L: linear heads on one trunk, or one MLP each (the paper)
         head_sizes = (1, n, n * (n + 1) // 2)
-        norms = (batch_norm, layer_norm)
+        norms = (self.batch_norm, layer_norm)
         self.trunk = build_mlp(features_dim, net_arch, activation_fn, *norms) if share_trunk else nn.Sequential()
         heads = [
             nn.Linear(latent_dim, size)
