@@ -53,6 +53,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="checkpoint the node in training every N steps (meta-steps for a meta-controller); Ctrl-C or SIGTERM "
         "also checkpoints it, and rerunning the same command resumes",
     )
+    tree.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=0,
+        help="after training a node, run N deterministic episodes on its course and store the figures in its skill file",
+    )
+    tree.add_argument(
+        "--export", type=Path, default=None, help="also copy each trained node's skill file to DIR/<node>.skill.pt"
+    )
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
@@ -70,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         if args.checkpoint_freq < 1:
             parser.error(f"--checkpoint-freq must be a positive integer, got {args.checkpoint_freq}")
+        if args.eval_episodes < 0:
+            parser.error(f"--eval-episodes must be an integer >= 0, got {args.eval_episodes}")
         try:
             spec = load_tree_spec(args.spec)
         except TreeSpecError as error:
@@ -77,7 +88,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         out = args.out or Path("runs") / "trees" / spec.name
         try:
-            manifest = train_tree(spec, out, progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq)
+            manifest = train_tree(
+                spec,
+                out,
+                progress_bar=not args.no_progress,
+                checkpoint_freq=args.checkpoint_freq,
+                eval_episodes=args.eval_episodes,
+                export=args.export,
+            )
         except NodeInterrupted as error:
             command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *(sys.argv[1:] if argv is None else argv)])
             print(

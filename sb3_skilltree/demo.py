@@ -24,7 +24,7 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_skilltree.evaluation import EpisodeStats, Predict, evaluate, format_summary_table, rollout, summarize
 from sb3_skilltree.hyperparams import algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, read_low_level_steps
-from sb3_skilltree.tree.train import LowLevelStepCounter
+from sb3_skilltree.tree.build import LowLevelStepCounter
 
 COURSE = "SkillTree/CheetahSteps-v0"
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"

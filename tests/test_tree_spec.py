@@ -1,7 +1,11 @@
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from sb3_skilltree.common import paths
+from sb3_skilltree.options import read_skill_metadata
+from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,8 +116,126 @@ def test_two_level_tree_and_hashes(tmp_path):
             + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, env_kwargs: {box_height: -1}}\n",
             "rejects env_kwargs",
         ),
+        (
+            "root: walk\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, hyperparams: nope}\n",
+            "no hyperparameter file 'nope'.*available",
+        ),
+        (
+            "root: walk\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, overrides: {learning_rat: 1.0}}\n",
+            "ddpg does not accept override 'learning_rat'",
+        ),
+        (
+            "root: walk\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, overrides: [1]}\n",
+            "overrides must be a mapping",
+        ),
+        (
+            "root: walk\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, overrides: {seed: 1}}\n",
+            "does not accept override 'seed'",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: jump}\n",
+            "init_from 'jump' must be a trained ddpg leaf",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: nope}\n",
+            "init_from 'nope' must be a trained ddpg leaf",
+        ),
+        (
+            "root: x\nnodes:" + LEAVES + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: x}\n",
+            "cycle in the tree: x -> x",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  w: {pretrained: walk}\n  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: w}\n",
+            "init_from 'w' must be a trained ddpg leaf",
+        ),
+        ("root: w\nnodes:" + LEAVES + "  w: {pretrained: nope}\n", "no shipped skill 'nope'"),
+        ("root: w\nnodes:" + LEAVES + "  w: {pretrained: walk, steps: 3}\n", "unknown key 'steps' for a pretrained node"),
+        ("root: w\nnodes:" + LEAVES + "  w: {pretrained: hp.yml}\n", "pretrained 'hp.yml' is not a skill file"),
+        (
+            "root: a\nnodes:"
+            + LEAVES
+            + "  a: {algorithm: dqn, children: [walk], course: SkillTree/CheetahSteps-v0, steps: 5, init_from: walk}\n",
+            "unknown key 'init_from' for a meta node",
+        ),
+        ("root: walk\nroots: [walk]\nnodes:" + LEAVES, "either 'root'"),
+        ("roots: []\nnodes:" + LEAVES, "non-empty list of node names"),
+        (
+            "root: walk\nnodes:" + LEAVES + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 1.5}\n",
+            "steps must be an integer",
+        ),
     ],
 )
 def test_bad_specs_fail_before_training(tmp_path, text, match):
     with pytest.raises(TreeSpecError, match=match):
         load_tree_spec(write(tmp_path, text))
+
+
+def test_fine_tuning_overrides_pretrained_and_names(tmp_path):
+    path = write(
+        tmp_path,
+        "roots: [tuned, top]\nnodes:"
+        + LEAVES
+        + "  tuned: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, hyperparams: ddpg, init_from: walk,\n"
+        "          overrides: {learning_starts: 3}}\n"
+        "  shipped: {pretrained: walk, max_steps: 7}\n"
+        "  top: {algorithm: dqn, children: [shipped, tuned], course: SkillTree/CheetahSteps-v0, steps: 5, hyperparams: dqn}\n",
+    )
+    tree = load_tree_spec(path)
+    # init_from is a dependency: walk is trained before the node that fine-tunes it.
+    assert [node.name for node in tree.post_order()] == ["walk", "tuned", "shipped", "top"]
+    tuned, shipped = tree.nodes["tuned"], tree.nodes["shipped"]
+    assert tuned.init_from == "walk" and tuned.overrides == {"learning_starts": 3}
+    assert tuned.hyperparams == str(paths.hyperparams_file("ddpg"))  # by name: the package's own file
+    assert shipped.is_pretrained and shipped.pretrained == str(paths.pretrained_skill("walk"))
+    assert shipped.algorithm == "ddpg" and shipped.course == "SkillTree/CheetahWalk-v0" and shipped.max_steps == 7
+    # The fine-tuned node's hash follows its source's.
+    before = tree.node_hash("tuned")
+    path.write_text(path.read_text().replace("steps: 100, hyperparams", "steps: 99, hyperparams"))
+    assert load_tree_spec(path).node_hash("tuned") != before
+
+
+def test_hash_ignores_keys_left_at_their_defaults(tmp_path):
+    plain = load_tree_spec(write(tmp_path, "root: walk\nnodes:" + LEAVES))
+    explicit = load_tree_spec(
+        write(tmp_path, "root: walk\nnodes:" + LEAVES.replace("hyperparams: hp.yml}", "hyperparams: hp.yml, overrides: {}}"))
+    )
+    assert plain.node_hash("walk") == explicit.node_hash("walk")
+
+
+def test_shipped_specs_are_valid():
+    chain = load_tree_spec(ROOT / "trees" / "v0_skills.yml")
+    shipped = {path.name.removesuffix(".skill.pt") for path in paths.PRETRAINED.glob("*.skill.pt")}
+    assert set(chain.nodes) == shipped  # one node per shipped file
+    for node in chain.nodes.values():
+        # The spec says what each shipped file's metadata records of the command that made it.
+        recorded = read_skill_metadata(paths.pretrained_skill(node.name))["skill"]["metadata"]
+        assert (node.course, node.env_kwargs, node.seed, node.steps) == (
+            recorded["course"],
+            recorded["env_kwargs"],
+            recorded["seed"],
+            recorded["steps"],
+        ), node.name
+        command = recorded["training_command"]
+        assert node.overrides.get("learning_starts", 5000) == command["learning_starts"]
+        assert (node.init_from is None) == (command["init_from"] is None), node.name
+        if node.init_from is not None:  # fine-tuned from the model its init_from node's file was exported from
+            source = read_skill_metadata(paths.pretrained_skill(node.init_from))["skill"]["metadata"]["source"]
+            assert command["init_from"] == source, node.name
+        _, policy, kwargs = node_setup(node, n_actions=6)
+        assert policy == "MlpPolicy" and kwargs["policy_kwargs"] == {"net_arch": command["net_arch"]}
+        assert kwargs["learning_rate"] == command["learning_rate"] and kwargs["batch_size"] == 256
+        assert np.allclose(kwargs["action_noise"]._sigma, command["noise_std"])

@@ -7,16 +7,19 @@ from typing import Any
 import numpy as np
 import pytest
 import torch as th
+import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_skilltree.__main__ import main
 from sb3_skilltree.checkpoint import read_checkpoint
+from sb3_skilltree.common import paths
 from sb3_skilltree.options import load_skill, read_skill_metadata
 from sb3_skilltree.tree import train as train_module
 from sb3_skilltree.tree.spec import load_tree_spec
 from sb3_skilltree.tree.train import NodeInterrupted, train_tree
 
+ROOT = Path(__file__).resolve().parents[1]
 HYPERPARAMS = """
 default:
   n_timesteps: 100
@@ -163,3 +166,88 @@ def test_interrupted_node_resumes_with_its_low_level_steps(spec_path, tmp_path, 
     assert manifest["nodes"]["top"]["low_level_steps"] == option_lengths(finished["top"]).sum()
     assert not (out / "checkpoints").exists()
     assert read_skill_metadata(out / manifest["nodes"]["mid"]["file"])["skill"]["metadata"]["low_level_steps"] == lengths.sum()
+
+
+FINE_TUNE = """
+name: tuned
+roots: [copy, top]
+nodes:
+  walk: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 80, seed: 1, hyperparams: leaf.yml}
+  # No update within its budget (learning_starts > steps): its actor is walk's, unchanged.
+  copy: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 30, hyperparams: leaf.yml, init_from: walk,
+         overrides: {learning_starts: 1000}}
+  shipped: {pretrained: jump}
+  top: {algorithm: dqn, children: [shipped, copy], course: SkillTree/CheetahSteps-v0, steps: 8, option_steps: 3,
+        hyperparams: meta.yml}
+"""
+
+
+def test_fine_tuning_pretrained_children_evaluation_and_export(tmp_path):
+    th.set_num_threads(1)
+    (tmp_path / "leaf.yml").write_text(HYPERPARAMS)
+    (tmp_path / "meta.yml").write_text(META)
+    (tmp_path / "tree.yml").write_text(FINE_TUNE)
+    out, export, logs = tmp_path / "out", tmp_path / "export", []
+    manifest = train_tree(
+        load_tree_spec(tmp_path / "tree.yml"), out, progress_bar=False, log=logs.append, eval_episodes=2, export=export
+    )
+    assert "fine-tuned from walk" in next(line for line in logs if line.startswith("[copy] training"))
+    assert any(line.startswith("[shipped] pretrained skill") for line in logs)
+    nodes = manifest["nodes"]
+    assert sorted(nodes) == ["copy", "top", "walk"] and nodes["copy"]["init_from"] == "walk"
+    walk = load_skill(out / nodes["walk"]["file"])
+    copy = load_skill(out / nodes["copy"]["file"])
+    walk_state, copy_state = walk.policy.actor.state_dict(), copy.policy.actor.state_dict()  # what a skill keeps
+    assert walk_state.keys() == copy_state.keys()
+    assert all(th.equal(walk_state[key], copy_state[key]) for key in walk_state)
+    assert (out / nodes["walk"]["model"]).is_file() and "model" not in nodes["top"]
+    # Every trained node is evaluated and exported under its own name; the pretrained one is not.
+    assert sorted(path.name for path in export.iterdir()) == ["copy.skill.pt", "top.skill.pt", "walk.skill.pt"]
+    metadata = read_skill_metadata(export / "copy.skill.pt")["skill"]["metadata"]
+    assert metadata["evaluation"]["episodes"] == 2 and metadata["init_from"] == "walk"
+    assert metadata["evaluation"] == nodes["copy"]["evaluation"]
+    top = load_skill(export / "top.skill.pt")
+    assert [child.name for child in top.children] == ["jump", "copy"]
+
+
+def test_fine_tuned_leaf_learns_from_its_source(tmp_path):
+    """With updates, the fine-tuned actor moves away from its source; without init_from it starts elsewhere."""
+    th.set_num_threads(1)
+    (tmp_path / "leaf.yml").write_text(HYPERPARAMS)
+    (tmp_path / "meta.yml").write_text(META)
+    spec = FINE_TUNE.replace("learning_starts: 1000", "learning_starts: 10").replace("roots: [copy, top]", "roots: [copy]")
+    (tmp_path / "tree.yml").write_text(spec)
+    manifest = train_tree(load_tree_spec(tmp_path / "tree.yml"), tmp_path / "out", progress_bar=False, log=lambda _: None)
+    walk = load_skill(tmp_path / "out" / manifest["nodes"]["walk"]["file"]).policy.actor.state_dict()
+    tuned = load_skill(tmp_path / "out" / manifest["nodes"]["copy"]["file"]).policy.actor.state_dict()
+    assert any(not th.equal(walk[key], tuned[key]) for key in walk)
+    # A fine-tuned leaf starts from its source: closer to it than a fresh network of the same seed.
+    (tmp_path / "tree.yml").write_text(spec.replace(" init_from: walk,", ""))
+    fresh_manifest = train_tree(
+        load_tree_spec(tmp_path / "tree.yml"), tmp_path / "fresh", progress_bar=False, log=lambda _: None
+    )
+    fresh = load_skill(tmp_path / "fresh" / fresh_manifest["nodes"]["copy"]["file"]).policy.actor.state_dict()
+
+    def distance(a, b):
+        return sum(float((a[key] - b[key]).abs().sum()) for key in a)
+
+    assert distance(tuned, walk) < distance(fresh, walk)
+
+
+def test_the_v0_chain_builds_end_to_end_at_a_tiny_budget(tmp_path):
+    """trees/v0_skills.yml (the chain of the shipped files) at 60 steps a node, learning from step 20."""
+    th.set_num_threads(1)
+    raw = yaml.safe_load((ROOT / "trees" / "v0_skills.yml").read_text())
+    for node in raw["nodes"].values():
+        node["steps"] = 60 if node["steps"] > 40000 else 40  # the 40k snapshot stays shorter than the 180k run
+        node["overrides"] = {**node.get("overrides", {}), "learning_starts": 20, "batch_size": 16}
+    spec = tmp_path / "v0_skills.yml"  # hyperparams by name: the package's files, wherever the spec lies
+    spec.write_text(yaml.safe_dump(raw))
+    export = tmp_path / "pretrained"
+    assert main(["train-tree", str(spec), "--out", str(tmp_path / "out"), "--no-progress", "--export", str(export)]) == 0
+    shipped = sorted(path.name for path in paths.PRETRAINED.glob("*.skill.pt"))
+    assert sorted(path.name for path in export.iterdir()) == shipped
+    for name in shipped:
+        skill = load_skill(export / name)
+        assert skill.name == name.removesuffix(".skill.pt") and skill.algorithm == "DDPG"
+        assert skill.predict(np.zeros(27), deterministic=True)[0].shape == (6,)

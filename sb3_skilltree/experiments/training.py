@@ -22,7 +22,7 @@ from sb3_skilltree.experiments.configs import PRETRAINED, Arm
 from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
 from sb3_skilltree.options.skill_io import algorithm_class
-from sb3_skilltree.tree.train import LowLevelStepCounter
+from sb3_skilltree.tree.build import LowLevelStepCounter
 
 ZOO = Path(__file__).resolve().parents[2] / "zoo_hyperparams"
 EVAL_SEED = 10_000

@@ -1,25 +1,45 @@
 """Skill trees as YAML specs, validated before any training starts.
 
-A spec names its nodes; leaves are skills trained on a course, internal nodes are meta-controllers over
-their children (any depth)::
+A spec names its nodes. A leaf is a skill trained on a course (optionally fine-tuned from another leaf); a
+``pretrained`` node is a skill shipped with the package; an internal node is a meta-controller over its children
+(any depth)::
 
-    root: steps
+    roots: [steps]
     nodes:
-      walk: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 80000, seed: 0,
-             hyperparams: ../zoo_hyperparams/ddpg.yml}
-      jump: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, env_kwargs: {box_height: null}, steps: 100000}
+      walk: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 80000, hyperparams: ddpg}
+      jump: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, env_kwargs: {box_height: null}, steps: 60000,
+             hyperparams: ddpg, init_from: walk, overrides: {learning_starts: 1000}}
       steps: {algorithm: dqn, children: [walk, jump], course: SkillTree/CheetahSteps-v0, steps: 4000,
-              option_steps: 10}
+              hyperparams: dqn, option_steps: 10}
 
-Paths (``hyperparams``) are relative to the spec file. The file is read with ``yaml.safe_load``; an unknown
-key, a missing child, a cycle, an unknown algorithm or course, or a child whose observation/action space
-differs from its parent's course raises :class:`TreeSpecError`.
+Keys of a trained node:
+
+- ``algorithm``: ``ddpg``/``td3``/``sac``/``naf`` for a leaf, ``dqn`` for a meta-controller (one with ``children``);
+- ``course``, ``env_kwargs``: the registered env ID it trains on and the kwargs for ``gymnasium.make``;
+- ``hyperparams``: an rl-zoo3 file by name (``ddpg`` is the package's ``zoo_hyperparams/ddpg.yml``, so the spec works
+  from an installed wheel) or by a path relative to the spec (``../my_params/ddpg.yml``); the course's entry is
+  used, else its ``default``; ``overrides``: constructor kwargs replacing the file's;
+- ``steps``, ``seed``: the training budget (env steps; meta-steps for a meta-controller) and seed;
+- ``init_from``: another leaf of the same algorithm whose trained weights (and optimiser state) this leaf starts from;
+- ``max_steps``: low-level steps this node runs when a parent picks it;
+- ``children``, ``option_steps``, ``include_last_skill``: a meta-controller's skills, the low-level steps per meta-step
+  and whether a one-hot of the last skill is appended to its observation.
+
+A ``pretrained`` node (``walk: {pretrained: walk}``) loads ``sb3_skilltree/pretrained/walk.skill.pt`` (or a path
+relative to the spec); it takes only ``max_steps`` and ``description`` besides.
+
+``root`` names the node to train (its subtree); ``roots`` lists several. The file is read with ``yaml.safe_load``
+(anchors and merge keys work). An unknown key, a missing child, a cycle, an unknown algorithm or course, an override
+the algorithm does not accept, an ``init_from`` that is not a leaf of the same algorithm, or a child whose observation
+or action space differs from its parent's course raises :class:`TreeSpecError`.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,11 +47,22 @@ from typing import Any
 import gymnasium as gym
 import yaml
 
+from sb3_skilltree.common.algorithms import algorithm_class
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
+from sb3_skilltree.options import read_skill_metadata
+from sb3_skilltree.options.skill_io import space_from_json
+
 LEAF_ALGORITHMS = ("ddpg", "td3", "sac", "naf")
 META_ALGORITHMS = ("dqn",)
-TOP_KEYS = frozenset({"name", "root", "nodes", "description"})
-LEAF_KEYS = frozenset({"algorithm", "course", "env_kwargs", "hyperparams", "steps", "seed", "max_steps", "description"})
-META_KEYS = LEAF_KEYS | {"children", "option_steps", "include_last_skill"}
+TOP_KEYS = frozenset({"name", "root", "roots", "nodes", "description"})
+COMMON_KEYS = frozenset({"max_steps", "description"})
+TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams", "overrides", "steps", "seed"}
+LEAF_KEYS = TRAINED_KEYS | {"init_from"}
+META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill"}
+PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
+#: Constructor arguments that a spec never sets (the trainer does).
+RESERVED_ARGUMENTS = frozenset({"policy", "env", "seed", "_init_setup_model", "replay_buffer_class", "replay_buffer_kwargs"})
 
 
 class TreeSpecError(ValueError):
@@ -44,11 +75,14 @@ class NodeSpec:
 
     :param name: the node's name (its key under ``nodes``)
     :param algorithm: ``ddpg``/``td3``/``sac``/``naf`` for a leaf, ``dqn`` for a meta-controller
-    :param course: the registered env ID it trains on
+    :param course: the registered env ID it trains on (a pretrained node: the course its file names)
     :param steps: training steps (low-level env steps for a leaf, meta-steps for a meta-controller)
     :param seed: training seed
     :param env_kwargs: kwargs for ``gymnasium.make(course, ...)``
-    :param hyperparams: rl-zoo3 YAML file (absolute after loading), or ``None`` for the algorithm defaults
+    :param hyperparams: rl-zoo3 YAML file (an absolute path after loading), or ``None`` for the algorithm defaults
+    :param overrides: constructor kwargs that replace the hyperparameter file's
+    :param init_from: the leaf whose trained model this leaf fine-tunes (``None``: trained from scratch)
+    :param pretrained: a shipped skill file this node loads instead of training (an absolute path)
     :param max_steps: how many low-level steps this node runs when a parent picks it
     :param children: child node names (meta-controllers only)
     :param option_steps: low-level steps per meta-step (meta-controllers only)
@@ -62,6 +96,9 @@ class NodeSpec:
     seed: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     hyperparams: str | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    init_from: str | None = None
+    pretrained: str | None = None
     max_steps: int = 10
     children: tuple[str, ...] = ()
     option_steps: int = 10
@@ -69,26 +106,37 @@ class NodeSpec:
 
     @property
     def is_leaf(self) -> bool:
+        """Whether the node has no children (a trained leaf or a pretrained skill)."""
         return not self.children
+
+    @property
+    def is_pretrained(self) -> bool:
+        """Whether the node loads a shipped skill file instead of training."""
+        return self.pretrained is not None
 
 
 @dataclass(frozen=True)
 class TreeSpec:
-    """A validated tree: its nodes and root, with a content hash per node.
+    """A validated tree: its nodes and roots, with a content hash per node.
 
     :param path: the spec file
     :param name: the tree's name
-    :param root: the root node's name
+    :param roots: the nodes trained (with everything under them), in order
     :param nodes: every node by name
     """
 
     path: Path
     name: str
-    root: str
+    roots: tuple[str, ...]
     nodes: dict[str, NodeSpec]
 
+    @property
+    def root(self) -> str:
+        """The last root (the tree's top when there is one root)."""
+        return self.roots[-1]
+
     def post_order(self, name: str | None = None) -> list[NodeSpec]:
-        """Nodes under ``name`` (default: the root), children before parents, each once."""
+        """Nodes under ``name`` (default: every root), each after its children and its ``init_from``, each once."""
         order: list[NodeSpec] = []
         seen: set[str] = set()
 
@@ -96,63 +144,141 @@ class TreeSpec:
             if node_name in seen:
                 return
             seen.add(node_name)
-            for child in self.nodes[node_name].children:
-                visit(child)
+            for dependency in dependencies(self.nodes[node_name]):
+                visit(dependency)
             order.append(self.nodes[node_name])
 
-        visit(self.root if name is None else name)
+        for root in self.roots if name is None else (name,):
+            visit(root)
         return order
 
     def node_hash(self, name: str) -> str:
-        """sha256 of the node's spec, its hyperparameter file's content and its children's hashes.
+        """sha256 of the node's spec, its hyperparameter (or skill) file's content and its dependencies' hashes.
 
-        A node whose hash matches an earlier run is reused instead of retrained.
+        A node whose hash matches an earlier run is reused instead of retrained. Keys left at their defaults that
+        older specs did not have (``overrides``, ``init_from``, ``pretrained``) are not hashed, so their nodes keep
+        their hashes.
         """
         node = self.nodes[name]
         content = asdict(node)
         content.pop("name")
-        if node.hyperparams is not None:
-            content["hyperparams"] = hashlib.sha256(Path(node.hyperparams).read_bytes()).hexdigest()
+        for key in ("overrides", "init_from", "pretrained"):
+            if not content[key]:
+                content.pop(key)
+        for key in ("hyperparams", "pretrained"):
+            if content.get(key) is not None:
+                content[key] = hashlib.sha256(Path(content[key]).read_bytes()).hexdigest()
         content["children"] = [self.node_hash(child) for child in node.children]
+        if node.init_from is not None:
+            content["init_from"] = self.node_hash(node.init_from)
         return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def dependencies(node: NodeSpec) -> tuple[str, ...]:
+    """The nodes that must be trained before ``node``: its children and the leaf it fine-tunes from."""
+    return (*node.children, *((node.init_from,) if node.init_from is not None else ()))
+
+
 def _int(where: str, key: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise TreeSpecError(f"{where}: {key} must be an integer >= {low}, got {value!r}")
-    return value
+    try:
+        return check_int(key, value, low)
+    except (TypeError, ValueError) as error:
+        raise TreeSpecError(f"{where}: {error}") from None
 
 
-def _node(path: Path, name: str, raw: Any) -> NodeSpec:
-    where = f"{path}: node {name!r}"
-    if not isinstance(raw, dict):
+def _file(where: str, key: str, value: Any, base_dir: Path, by_name: Any) -> str:
+    """A file given by name (no folder, no suffix: the package's own) or by a path relative to ``base_dir``."""
+    if not isinstance(value, str) or not value:
+        raise TreeSpecError(f"{where}: {key} must be a file name or path, got {value!r}")
+    if "/" not in value and "\\" not in value and "." not in value:
+        try:
+            return str(by_name(value))
+        except FileNotFoundError as error:
+            raise TreeSpecError(f"{where}: {key}: {error}") from None
+    resolved = (base_dir / value).resolve()
+    if not resolved.is_file():
+        raise TreeSpecError(f"{where}: {key} file {value!r} not found (looked at {resolved})")
+    return str(resolved)
+
+
+def _check_overrides(where: str, algorithm: str, overrides: Any) -> dict[str, Any]:
+    if not isinstance(overrides, Mapping):
+        raise TreeSpecError(f"{where}: overrides must be a mapping of constructor arguments, got {overrides!r}")
+    accepted = set(inspect.signature(algorithm_class(algorithm)).parameters) - RESERVED_ARGUMENTS
+    for key in overrides:
+        if key not in accepted:
+            raise TreeSpecError(f"{where}: {algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}")
+    return dict(overrides)
+
+
+def _pretrained_node(where: str, name: str, raw: Mapping[str, Any], base_dir: Path) -> NodeSpec:
+    path = _file(where, "pretrained", raw["pretrained"], base_dir, pretrained_skill)
+    try:
+        skill = read_skill_metadata(path)["skill"]
+    except (OSError, ValueError) as error:
+        raise TreeSpecError(f"{where}: pretrained {raw['pretrained']!r} is not a skill file: {error}") from None
+    metadata = skill.get("metadata", {})
+    return NodeSpec(
+        name=name,
+        algorithm=str(skill["algorithm"]).lower(),
+        course=str(metadata.get("course", "")),
+        steps=int(metadata.get("low_level_steps", 0)),
+        seed=int(metadata.get("seed", 0)),
+        env_kwargs=dict(metadata.get("env_kwargs", {})),
+        pretrained=path,
+        max_steps=_int(where, "max_steps", raw.get("max_steps", skill.get("max_steps", 10)), 1),
+    )
+
+
+def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
+    """Validate one node's mapping (as in a spec file) and build its :class:`NodeSpec`.
+
+    Used for tree specs and for the experiments' arms, so both are checked alike.
+
+    :param name: the node's name
+    :param raw: its mapping
+    :param base_dir: the folder relative paths are resolved from
+    :param where: what to name in error messages (file and node)
+    :raises TreeSpecError: anything wrong with the node on its own (the graph is checked by :func:`load_tree_spec`)
+    """
+    if not isinstance(raw, Mapping):
         raise TreeSpecError(f"{where}: expected a mapping, got {type(raw).__name__}")
-    is_meta = "children" in raw
-    allowed = META_KEYS if is_meta else LEAF_KEYS
+    kind, allowed = (
+        ("pretrained", PRETRAINED_KEYS)
+        if "pretrained" in raw
+        else ("meta", META_KEYS)
+        if "children" in raw
+        else ("leaf", LEAF_KEYS)
+    )
     for key in raw:
         if key not in allowed:
-            raise TreeSpecError(f"{where}: unknown key {key!r}; allowed: {sorted(allowed)}")
+            raise TreeSpecError(f"{where}: unknown key {key!r} for a {kind} node; allowed: {sorted(allowed)}")
+    if kind == "pretrained":
+        return _pretrained_node(where, name, raw, base_dir)
     for key in ("algorithm", "course", "steps"):
         if key not in raw:
             raise TreeSpecError(f"{where}: missing required key {key!r}")
-    algorithms = META_ALGORITHMS if is_meta else LEAF_ALGORITHMS
+    algorithms = META_ALGORITHMS if kind == "meta" else LEAF_ALGORITHMS
     if raw["algorithm"] not in algorithms:
-        kind = "a meta-controller (it has children)" if is_meta else "a leaf"
-        raise TreeSpecError(f"{where}: algorithm {raw['algorithm']!r} for {kind}; allowed: {list(algorithms)}")
+        what = "a meta-controller (it has children)" if kind == "meta" else "a leaf"
+        raise TreeSpecError(f"{where}: algorithm {raw['algorithm']!r} for {what}; allowed: {list(algorithms)}")
     if raw["course"] not in gym.registry:
         raise TreeSpecError(f"{where}: course {raw['course']!r} is not a registered env ID (did you import sb3_skilltree?)")
     env_kwargs = raw.get("env_kwargs") or {}
-    if not isinstance(env_kwargs, dict):
+    if not isinstance(env_kwargs, Mapping):
         raise TreeSpecError(f"{where}: env_kwargs must be a mapping, got {env_kwargs!r}")
     hyperparams = raw.get("hyperparams")
     if hyperparams is not None:
-        resolved = (path.parent / str(hyperparams)).resolve()
-        if not resolved.is_file():
-            raise TreeSpecError(f"{where}: hyperparams file {str(hyperparams)!r} not found (looked at {resolved})")
-        hyperparams = str(resolved)
+        hyperparams = _file(where, "hyperparams", hyperparams, base_dir, hyperparams_file)
     children = raw.get("children", [])
-    if is_meta and (not isinstance(children, list) or not children or not all(isinstance(c, str) for c in children)):
+    if kind == "meta" and (not isinstance(children, list) or not children or not all(isinstance(c, str) for c in children)):
         raise TreeSpecError(f"{where}: children must be a non-empty list of node names, got {children!r}")
+    init_from = raw.get("init_from")
+    if init_from is not None and not isinstance(init_from, str):
+        raise TreeSpecError(f"{where}: init_from must name a leaf node, got {init_from!r}")
+    include_last_skill = raw.get("include_last_skill", False)
+    if not isinstance(include_last_skill, bool):
+        raise TreeSpecError(f"{where}: include_last_skill must be true or false, got {include_last_skill!r}")
     return NodeSpec(
         name=name,
         algorithm=raw["algorithm"],
@@ -161,20 +287,30 @@ def _node(path: Path, name: str, raw: Any) -> NodeSpec:
         seed=_int(where, "seed", raw.get("seed", 0), 0),
         env_kwargs=dict(env_kwargs),
         hyperparams=hyperparams,
+        overrides=_check_overrides(where, raw["algorithm"], raw.get("overrides") or {}),
+        init_from=init_from,
         max_steps=_int(where, "max_steps", raw.get("max_steps", 10), 1),
         children=tuple(children),
         option_steps=_int(where, "option_steps", raw.get("option_steps", 10), 1),
-        include_last_skill=bool(raw.get("include_last_skill", False)),
+        include_last_skill=include_last_skill,
     )
 
 
-def _check_graph(path: Path, root: str, nodes: dict[str, NodeSpec]) -> None:
-    if root not in nodes:
-        raise TreeSpecError(f"{path}: root {root!r} is not a node; nodes: {sorted(nodes)}")
+def _check_graph(path: Path, roots: tuple[str, ...], nodes: dict[str, NodeSpec]) -> None:
+    for root in roots:
+        if root not in nodes:
+            raise TreeSpecError(f"{path}: root {root!r} is not a node; nodes: {sorted(nodes)}")
     for node in nodes.values():
         for child in node.children:
             if child not in nodes:
                 raise TreeSpecError(f"{path}: node {node.name!r} has a missing child {child!r}; nodes: {sorted(nodes)}")
+        if node.init_from is not None:
+            source = nodes.get(node.init_from)
+            if source is None or not source.is_leaf or source.is_pretrained or source.algorithm != node.algorithm:
+                raise TreeSpecError(
+                    f"{path}: node {node.name!r}: init_from {node.init_from!r} must be a trained {node.algorithm} leaf "
+                    f"of this spec (a pretrained skill file keeps only the network that acts, not the model)"
+                )
     state: dict[str, str] = {}
 
     def visit(name: str, trail: list[str]) -> None:
@@ -184,38 +320,62 @@ def _check_graph(path: Path, root: str, nodes: dict[str, NodeSpec]) -> None:
         if state.get(name) == "done":
             return
         state[name] = "open"
-        for child in nodes[name].children:
-            visit(child, [*trail, name])
+        for dependency in dependencies(nodes[name]):
+            visit(dependency, [*trail, name])
         state[name] = "done"
 
     for name in nodes:
         visit(name, [])
 
 
-def _check_spaces(path: Path, tree: TreeSpec) -> None:
-    """Every child must act on its parent's course: same observation and action spaces."""
-    spaces: dict[str, tuple[gym.Space, gym.Space]] = {}
+def _spaces(path: Path, node: NodeSpec) -> tuple[gym.Space, gym.Space]:
+    """The observation and action spaces a node acts on (a pretrained node: those stored in its file)."""
+    if node.is_pretrained:
+        skill = read_skill_metadata(node.pretrained)["skill"]  # type: ignore[arg-type]
+        return space_from_json(skill["observation_space"]), space_from_json(skill["action_space"])
+    try:
+        env = gym.make(node.course, **node.env_kwargs)
+    except (TypeError, ValueError) as error:
+        raise TreeSpecError(f"{path}: node {node.name!r}: {node.course} rejects env_kwargs: {error}") from None
+    spaces = (env.observation_space, env.action_space)
+    env.close()
+    return spaces
 
-    def space_of(node: NodeSpec) -> tuple[gym.Space, gym.Space]:
-        if node.name not in spaces:
-            try:
-                env = gym.make(node.course, **node.env_kwargs)
-            except (TypeError, ValueError) as error:
-                raise TreeSpecError(f"{path}: node {node.name!r}: {node.course} rejects env_kwargs: {error}") from None
-            spaces[node.name] = (env.observation_space, env.action_space)
-            env.close()
-        return spaces[node.name]
 
-    for node in tree.nodes.values():
-        parent_obs, parent_act = space_of(node)
+def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> None:
+    """Every child must act on its parent's course (same observation and action spaces), and every course must accept
+    its ``env_kwargs``.
+
+    :param path: what to name in error messages
+    :param nodes: the nodes by name
+    :raises TreeSpecError: a mismatch, naming the child, the parent and both spaces
+    """
+    by_course: dict[str, tuple[gym.Space, gym.Space]] = {}
+    spaces = {}
+    for name, node in nodes.items():  # one env per distinct course and kwargs
+        key = json.dumps([node.course, node.env_kwargs, node.pretrained], sort_keys=True, default=str)
+        if key not in by_course:
+            by_course[key] = _spaces(path, node)
+        spaces[name] = by_course[key]
+    for node in nodes.values():
+        parent_obs, parent_act = spaces[node.name]
         for child_name in node.children:
-            child_obs, child_act = space_of(tree.nodes[child_name])
+            child_obs, child_act = spaces[child_name]
             if child_obs != parent_obs or child_act != parent_act:
                 raise TreeSpecError(
-                    f"{path}: child {child_name!r} ({tree.nodes[child_name].course}: observations {child_obs}, actions "
+                    f"{path}: child {child_name!r} ({nodes[child_name].course}: observations {child_obs}, actions "
                     f"{child_act}) does not match its parent {node.name!r} ({node.course}: observations {parent_obs}, "
                     f"actions {parent_act})"
                 )
+
+
+def _roots(path: Path, raw: Mapping[str, Any]) -> tuple[str, ...]:
+    if ("root" in raw) == ("roots" in raw):
+        raise TreeSpecError(f"{path}: give either 'root' (one node) or 'roots' (a list of nodes)")
+    roots = [raw["root"]] if "root" in raw else raw["roots"]
+    if not isinstance(roots, list) or not roots or not all(isinstance(root, str) for root in roots):
+        raise TreeSpecError(f"{path}: 'root' must name a node and 'roots' must be a non-empty list of node names")
+    return tuple(roots)
 
 
 def load_tree_spec(path: str | Path) -> TreeSpec:
@@ -232,16 +392,17 @@ def load_tree_spec(path: str | Path) -> TreeSpec:
     except yaml.YAMLError as error:
         raise TreeSpecError(f"{path}: malformed YAML: {error}") from None
     if not isinstance(raw, dict):
-        raise TreeSpecError(f"{path}: expected a mapping with 'root' and 'nodes'")
+        raise TreeSpecError(f"{path}: expected a mapping with 'root' (or 'roots') and 'nodes'")
     for key in raw:
         if key not in TOP_KEYS:
             raise TreeSpecError(f"{path}: unknown top-level key {key!r}; allowed: {sorted(TOP_KEYS)}")
     if not isinstance(raw.get("nodes"), dict) or not raw["nodes"]:
         raise TreeSpecError(f"{path}: 'nodes' must be a non-empty mapping of node names to node specs")
-    if not isinstance(raw.get("root"), str):
-        raise TreeSpecError(f"{path}: 'root' must name the root node")
-    nodes = {str(name): _node(path, str(name), spec) for name, spec in raw["nodes"].items()}
-    _check_graph(path, raw["root"], nodes)
-    tree = TreeSpec(path=path, name=str(raw.get("name", path.stem)), root=raw["root"], nodes=nodes)
-    _check_spaces(path, tree)
+    roots = _roots(path, raw)
+    nodes = {
+        str(name): parse_node(str(name), spec, path.parent, f"{path}: node {name!r}") for name, spec in raw["nodes"].items()
+    }
+    _check_graph(path, roots, nodes)
+    tree = TreeSpec(path=path, name=str(raw.get("name", path.stem)), roots=roots, nodes=nodes)
+    check_spaces(path, nodes)
     return tree

@@ -1,11 +1,13 @@
 """Train a skill tree bottom-up from its spec, reusing every node whose spec hash an earlier run already trained.
 
 ``python -m sb3_skilltree train-tree trees/steps.yml --out runs/trees/steps`` writes one safe skill file per
-node (``<name>-<hash12>.skill.pt``) and ``manifest.json``, updated after every node, so an interrupted run
-keeps its finished nodes. A node in training is checkpointed to ``checkpoints/<name>-<hash12>/`` (see
-:func:`~sb3_skilltree.checkpoint.learn_resumable`): every ``checkpoint_freq`` steps, and on Ctrl-C/SIGTERM,
-which stops the run with :class:`NodeInterrupted`. Rerunning resumes the node from its checkpoint; the folder
-is deleted once the node's skill file is written.
+node (``<name>-<hash12>.skill.pt``), the SB3 model of every trained leaf (``<name>-<hash12>.zip``, what a node with
+``init_from`` fine-tunes) and ``manifest.json``, updated after every node, so an interrupted run keeps its finished
+nodes. ``--export DIR`` also copies each trained node's skill file to ``DIR/<name>.skill.pt`` (how the shipped skills
+in ``sb3_skilltree/pretrained/`` are made). A node in training is checkpointed to ``checkpoints/<name>-<hash12>/``
+(see :func:`~sb3_skilltree.checkpoint.learn_resumable`): every ``checkpoint_freq`` steps, and on Ctrl-C/SIGTERM,
+which stops the run with :class:`NodeInterrupted`. Rerunning resumes the node from its checkpoint; the folder is
+deleted once the node's skill file is written.
 """
 
 from __future__ import annotations
@@ -17,33 +19,26 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
-from sb3_skilltree.hyperparams import algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, save_skill
-from sb3_skilltree.options.skill_io import algorithm_class
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.evaluation import evaluate
+from sb3_skilltree.options import Skill, load_skill, save_skill
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
 
 MANIFEST = "manifest.json"
 CHECKPOINTS = "checkpoints"
-
-
-class LowLevelStepCounter(gym.Wrapper):
-    """Counts the low-level env steps taken through it (the budget a tree spends)."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.steps = 0
-
-    def step(self, action: Any) -> Any:
-        self.steps += 1
-        return self.env.step(action)
+#: First seed of the evaluation episodes stored in a skill file (seeds the training never used).
+EVAL_SEED = 10_000
 
 
 class NodeInterrupted(TrainingInterrupted):
@@ -66,6 +61,20 @@ class NodeInterrupted(TrainingInterrupted):
         return type(self), (self.node, self.num_timesteps, self.total_timesteps, self.checkpoint_dir, self.signum)
 
 
+@dataclass
+class TrainedNode:
+    """What training one node gives.
+
+    :param skill: the frozen skill
+    :param model: the SB3 model it froze (a leaf's is saved for the nodes that fine-tune from it)
+    :param low_level_steps: the low-level env steps it took, over all resumed runs
+    """
+
+    skill: Skill
+    model: BaseAlgorithm
+    low_level_steps: int
+
+
 def _write_manifest(out: Path, manifest: dict[str, Any]) -> None:
     temporary = out / (MANIFEST + ".tmp")
     temporary.write_text(json.dumps(manifest, indent=2, sort_keys=True))
@@ -81,15 +90,6 @@ def _read_manifest(out: Path) -> dict[str, Any]:
     except ValueError:
         return {"nodes": {}}
     return manifest if isinstance(manifest.get("nodes"), dict) else {"nodes": {}}
-
-
-def _setup(node: NodeSpec, n_actions: int | None) -> tuple[type[BaseAlgorithm], str, dict[str, Any]]:
-    """The node's algorithm class, policy alias and constructor kwargs (from its zoo file, if any)."""
-    algorithm = algorithm_class(node.algorithm.upper())
-    if node.hyperparams is None:
-        return algorithm, "MlpPolicy", {}
-    kwargs, zoo = algorithm_kwargs(algorithm, node.course, node.hyperparams, n_actions=n_actions)
-    return algorithm, str(zoo.get("policy", "MlpPolicy")), kwargs
 
 
 def _learn(
@@ -130,40 +130,188 @@ def train_node(
     progress_bar: bool = True,
     checkpoint_dir: str | Path | None = None,
     checkpoint_freq: int = 10_000,
-) -> tuple[Skill, int]:
+    init_from: str | Path | None = None,
+) -> TrainedNode:
     """Train one node: a leaf on its course, or a DQN meta-controller over ``children`` (SMDP-exact).
 
-    :param node: the node's spec
+    :param node: the node's spec (a trained node, not a pretrained one)
     :param children: the trained child skills (meta-controllers only), in ``node.children`` order
     :param progress_bar: show SB3's progress bar
     :param checkpoint_dir: checkpoint and resume there (:func:`~sb3_skilltree.checkpoint.learn_resumable`, which
         saves the low-level step count too); ``None``: plain ``learn()``
     :param checkpoint_freq: training steps between checkpoints (meta-steps for a meta-controller)
-    :return: the frozen skill and the low-level env steps it took (over all resumed runs)
+    :param init_from: an SB3 ``.zip`` of the same algorithm whose parameters (networks and optimisers) a leaf starts
+        from (``node.init_from``'s model)
+    :return: the frozen skill, its model and the low-level env steps it took
     :raises TrainingInterrupted: on SIGINT/SIGTERM, after a checkpoint (with ``checkpoint_dir``)
     """
+    if node.is_pretrained:
+        raise ValueError(f"node {node.name!r} is a pretrained skill ({node.pretrained}): there is nothing to train")
     counter = LowLevelStepCounter(gym.make(node.course, **node.env_kwargs))
     if node.is_leaf:
-        algorithm, policy, kwargs = _setup(node, n_actions=int(counter.action_space.shape[0]))  # type: ignore[index]
+        algorithm, policy, kwargs = node_setup(node, n_actions=int(np.prod(counter.action_space.shape)))  # type: ignore[arg-type]
+        env: gym.Env = counter
+    else:
+        algorithm, policy, kwargs = node_setup(node, n_actions=None)
+        env, kwargs = smdp_options(counter, children, node.option_steps, kwargs, node.include_last_skill)
 
-        def make_leaf() -> BaseAlgorithm:
-            return algorithm(policy, Monitor(counter), seed=node.seed, verbose=0, **kwargs)
+    def make_model() -> BaseAlgorithm:
+        model = algorithm(policy, Monitor(env), seed=node.seed, verbose=0, **kwargs)
+        if init_from is not None:
+            model.set_parameters(str(init_from), exact_match=True, device=model.device)
+        return model
 
-        model = _learn(make_leaf, node, counter, progress_bar, checkpoint_dir, checkpoint_freq)
-        return Skill(model, node.name, node.max_steps), counter.steps
-    algorithm, policy, kwargs = _setup(node, n_actions=None)
-    # The options' discounted rewards and the buffer's gamma^N must use the DQN's own gamma.
-    gamma = float(kwargs.get("gamma", 0.99))
-    options = OptionsWrapper(
-        counter, children, option_steps=node.option_steps, gamma=gamma, include_last_skill=node.include_last_skill
-    )
-    kwargs = {**kwargs, "gamma": gamma, "replay_buffer_class": SMDPReplayBuffer, "replay_buffer_kwargs": {"gamma": gamma}}
+    model = _learn(make_model, node, counter, progress_bar, checkpoint_dir, checkpoint_freq)
+    if node.is_leaf:
+        skill = Skill(model, node.name, node.max_steps)
+    else:
+        skill = Skill.from_options(model, env, node.name, node.max_steps)  # type: ignore[arg-type]
+    return TrainedNode(skill, model, counter.steps)
 
-    def make_meta() -> BaseAlgorithm:
-        return algorithm(policy, Monitor(options), seed=node.seed, verbose=0, **kwargs)
 
-    model = _learn(make_meta, node, counter, progress_bar, checkpoint_dir, checkpoint_freq)
-    return Skill.from_options(model, options, node.name, node.max_steps), counter.steps
+def evaluate_skill(skill: Skill, node: NodeSpec, episodes: int) -> dict[str, Any]:
+    """Deterministic episodes of a skill on its own training course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).
+
+    :param skill: the skill (a meta-skill acts as one low-level controller)
+    :param node: its spec (course and kwargs)
+    :param episodes: number of episodes
+    :return: the figures stored in the skill file's ``evaluation`` metadata
+    """
+    env = gym.make(node.course, **node.env_kwargs)
+
+    def predict(obs: np.ndarray) -> np.ndarray:
+        return skill.predict(obs, deterministic=True)[0]
+
+    stats = evaluate(env, predict, episodes, EVAL_SEED, on_episode_start=skill.reset)
+    env.close()
+    returns = [s.episode_return for s in stats]
+    return {
+        "episodes": episodes,
+        "seed": EVAL_SEED,
+        "mean_return": float(np.mean(returns)),
+        "std_return": float(np.std(returns)),
+        "success_rate": float(np.mean([s.success for s in stats])),
+        "flip_rate": float(np.mean([s.flipped for s in stats])),
+        "mean_obstacles_cleared": float(np.mean([s.obstacles_cleared for s in stats])),
+    }
+
+
+def _remove_checkpoint(checkpoint_dir: Path) -> None:
+    shutil.rmtree(checkpoint_dir, ignore_errors=True)  # the skill file supersedes it
+    try:
+        checkpoint_dir.parent.rmdir()
+    except OSError:  # other nodes' checkpoints are left in it
+        pass
+
+
+class _TreeRun:
+    """The state of one ``train_tree`` call: the output folder, its manifest and the skills so far."""
+
+    def __init__(self, tree: TreeSpec, out: Path, progress_bar: bool, log: Callable[[str], None], options: dict[str, Any]):
+        self.tree, self.out, self.progress_bar, self.log, self.options = tree, out, progress_bar, log, options
+        self.manifest = _read_manifest(out)
+        self.manifest.update(tree=str(tree.path), root=tree.root, roots=list(tree.roots), name=tree.name)
+        self.skills: dict[str, Skill] = {}
+        self.command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", "train-tree", str(tree.path)])
+
+    def files(self, node: NodeSpec) -> tuple[str, Path, Path]:
+        """The node's hash, skill file and model file."""
+        node_hash = self.tree.node_hash(node.name)
+        stem = f"{node.name}-{node_hash[:12]}"
+        return node_hash, self.out / f"{stem}.skill.pt", self.out / f"{stem}.zip"
+
+    def reusable(self, node: NodeSpec) -> bool:
+        """Whether the node's files from an earlier run match its spec hash (a leaf needs its model too)."""
+        node_hash, path, model_path = self.files(node)
+        entry = self.manifest["nodes"].get(node.name, {})
+        return entry.get("hash") == node_hash and path.is_file() and (not node.is_leaf or model_path.is_file())
+
+    def train(self, node: NodeSpec) -> None:
+        """Train one node (its dependencies are done), save its files and record it in the manifest."""
+        node_hash, path, model_path = self.files(node)
+        checkpoint_dir = self.out / CHECKPOINTS / path.name.removesuffix(".skill.pt")
+        checkpoint = read_checkpoint(checkpoint_dir)
+        kind = "leaf" if node.is_leaf else f"meta-controller over {list(node.children)}"
+        tuned = f", fine-tuned from {node.init_from}" if node.init_from else ""
+        resume = f", resuming from step {checkpoint['num_timesteps']}" if checkpoint else ""
+        what = f"{node.algorithm} {kind} on {node.course} for {node.steps} steps (seed {node.seed}){tuned}{resume}"
+        self.log(f"[{node.name}] training {what}")
+        init_from = self.files(self.tree.nodes[node.init_from])[2] if node.init_from else None
+        start = time.time()
+        try:
+            trained = train_node(
+                node,
+                [self.skills[child] for child in node.children],
+                self.progress_bar,
+                checkpoint_dir,
+                self.options["checkpoint_freq"],
+                init_from=init_from,
+            )
+        except TrainingInterrupted as error:
+            self.log(
+                f"[{node.name}] interrupted at step {error.num_timesteps} of {node.steps}; checkpoint in {checkpoint_dir}"
+            )
+            raise NodeInterrupted(node.name, error.num_timesteps, node.steps, checkpoint_dir, error.signum) from None
+        final = read_checkpoint(checkpoint_dir)
+        wall = float(final["extra"].get("wall_seconds", time.time() - start)) if final else time.time() - start
+        metadata: dict[str, Any] = {
+            "training_command": self.command,
+            "seed": node.seed,
+            "spec_hash": node_hash,
+            "course": node.course,
+            "env_kwargs": node.env_kwargs,
+            "steps": node.steps,
+            "low_level_steps": trained.low_level_steps,
+            "train_wall_seconds": round(wall, 1),
+        }
+        if node.init_from:
+            metadata["init_from"] = node.init_from
+        if self.options["eval_episodes"]:
+            metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"])
+        if node.is_leaf:
+            trained.model.save(model_path)
+        save_skill(trained.skill, path, **metadata)
+        self.skills[node.name] = trained.skill
+        self.manifest["nodes"][node.name] = {
+            "hash": node_hash,
+            "file": path.name,
+            **({"model": model_path.name} if node.is_leaf else {}),
+            "algorithm": node.algorithm,
+            "course": node.course,
+            "steps": node.steps,
+            "low_level_steps": trained.low_level_steps,
+            "seed": node.seed,
+            "children": list(node.children),
+            **({"init_from": node.init_from} if node.init_from else {}),
+            **({"evaluation": metadata["evaluation"]} if "evaluation" in metadata else {}),
+            "wall_seconds": round(wall, 1),
+        }
+        _write_manifest(self.out, self.manifest)
+        _remove_checkpoint(checkpoint_dir)
+        self.log(f"[{node.name}] done in {wall:.0f} s -> {path.name}")
+
+    def visit(self, node: NodeSpec) -> None:
+        """Load, reuse or train one node."""
+        if node.is_pretrained:
+            self.log(f"[{node.name}] pretrained skill {node.pretrained}")
+            self.skills[node.name] = load_skill(node.pretrained)  # type: ignore[arg-type]
+        elif self.reusable(node):
+            self.log(f"[{node.name}] reusing {self.files(node)[1].name} (spec hash matches)")
+            self.skills[node.name] = load_skill(self.files(node)[1])
+        else:
+            self.train(node)
+
+    def export(self, folder: Path) -> list[Path]:
+        """Copy every trained node's skill file to ``folder/<name>.skill.pt``."""
+        folder.mkdir(parents=True, exist_ok=True)
+        exported = []
+        for node in self.tree.post_order():
+            if not node.is_pretrained:
+                target = folder / f"{node.name}.skill.pt"
+                shutil.copyfile(self.files(node)[1], target)
+                self.log(f"[{node.name}] exported -> {target}")
+                exported.append(target)
+        return exported
 
 
 def train_tree(
@@ -172,83 +320,35 @@ def train_tree(
     progress_bar: bool = True,
     log: Callable[[str], None] = print,
     checkpoint_freq: int = 10_000,
+    eval_episodes: int = 0,
+    export: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Train every node under the root, children first; reuse nodes already trained with the same spec hash.
+    """Train every node under the roots, dependencies first; reuse nodes already trained with the same spec hash.
 
     A node interrupted by Ctrl-C or SIGTERM is checkpointed and :class:`NodeInterrupted` is raised; calling
     ``train_tree`` again resumes it from ``<out>/checkpoints/<name>-<hash12>/``.
 
     :param tree: a validated spec (:func:`~sb3_skilltree.tree.spec.load_tree_spec`)
-    :param out: output folder (skill files, ``manifest.json`` and the checkpoint of the node in training)
+    :param out: output folder (skill files, leaf models, ``manifest.json`` and the checkpoint of the node in training)
     :param progress_bar: show SB3's progress bars
     :param log: where progress messages go
     :param checkpoint_freq: training steps between a node's checkpoints (meta-steps for a meta-controller)
+    :param eval_episodes: deterministic episodes on its training course after a node is trained (0: none); the
+        figures go into the skill file's metadata and the manifest
+    :param export: also copy each trained node's skill file to ``<export>/<name>.skill.pt``
     :return: the manifest
     :raises NodeInterrupted: on SIGINT/SIGTERM, after checkpointing the node in training
     """
-    if isinstance(checkpoint_freq, bool) or not isinstance(checkpoint_freq, int) or checkpoint_freq < 1:
-        raise ValueError(f"checkpoint_freq must be a positive integer, got {checkpoint_freq!r}")
+    options = {
+        "checkpoint_freq": check_int("checkpoint_freq", checkpoint_freq),
+        "eval_episodes": check_int("eval_episodes", eval_episodes, 0),
+    }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    manifest = _read_manifest(out)
-    manifest.update(tree=str(tree.path), root=tree.root, name=tree.name)
-    skills: dict[str, Skill] = {}
-    command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", "train-tree", str(tree.path)])
+    run = _TreeRun(tree, out, progress_bar, log, options)
     for node in tree.post_order():
-        node_hash = tree.node_hash(node.name)
-        path = out / f"{node.name}-{node_hash[:12]}.skill.pt"
-        entry = manifest["nodes"].get(node.name, {})
-        if entry.get("hash") == node_hash and path.is_file():
-            log(f"[{node.name}] reusing {path.name} (spec hash matches)")
-            skills[node.name] = load_skill(path)
-            continue
-        checkpoint_dir = out / CHECKPOINTS / path.name.removesuffix(".skill.pt")
-        checkpoint = read_checkpoint(checkpoint_dir)
-        kind = "leaf" if node.is_leaf else f"meta-controller over {list(node.children)}"
-        resume = f", resuming from step {checkpoint['num_timesteps']}" if checkpoint else ""
-        log(
-            f"[{node.name}] training {node.algorithm} {kind} on {node.course} for {node.steps} steps "
-            f"(seed {node.seed}){resume}"
-        )
-        start = time.time()
-        try:
-            skill, low_level_steps = train_node(
-                node, [skills[child] for child in node.children], progress_bar, checkpoint_dir, checkpoint_freq
-            )
-        except TrainingInterrupted as error:
-            log(f"[{node.name}] interrupted at step {error.num_timesteps} of {node.steps}; checkpoint in {checkpoint_dir}")
-            raise NodeInterrupted(node.name, error.num_timesteps, node.steps, checkpoint_dir, error.signum) from None
-        final = read_checkpoint(checkpoint_dir)
-        wall = float(final["extra"].get("wall_seconds", time.time() - start)) if final else time.time() - start
-        save_skill(
-            skill,
-            path,
-            training_command=command,
-            seed=node.seed,
-            spec_hash=node_hash,
-            course=node.course,
-            env_kwargs=node.env_kwargs,
-            steps=node.steps,
-            low_level_steps=low_level_steps,
-        )
-        skills[node.name] = skill
-        manifest["nodes"][node.name] = {
-            "hash": node_hash,
-            "file": path.name,
-            "algorithm": node.algorithm,
-            "course": node.course,
-            "steps": node.steps,
-            "low_level_steps": low_level_steps,
-            "seed": node.seed,
-            "children": list(node.children),
-            "wall_seconds": round(wall, 1),
-        }
-        _write_manifest(out, manifest)
-        shutil.rmtree(checkpoint_dir, ignore_errors=True)  # the skill file supersedes it
-        try:
-            checkpoint_dir.parent.rmdir()
-        except OSError:  # other nodes' checkpoints are left in it
-            pass
-        log(f"[{node.name}] done in {wall:.0f} s -> {path.name}")
-    _write_manifest(out, manifest)
-    return manifest
+        run.visit(node)
+    _write_manifest(out, run.manifest)
+    if export is not None:
+        run.export(Path(export))
+    return run.manifest

@@ -1,0 +1,76 @@
+"""From a node spec to a model: the one place that turns a :class:`~sb3_skilltree.tree.spec.NodeSpec` into an
+algorithm class, a policy and constructor kwargs, and a meta-controller's env into SMDP options.
+
+``train-tree``, the experiments and the demo all build their models here, so a skill trained by any of them sees
+the same hyperparameters for the same spec.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_skilltree.common.algorithms import algorithm_class
+from sb3_skilltree.hyperparams import algorithm_kwargs
+from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
+from sb3_skilltree.tree.spec import NodeSpec
+
+
+class LowLevelStepCounter(gym.Wrapper):
+    """Counts the low-level env steps taken through it (the budget a tree spends)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.steps = 0
+
+    def step(self, action: Any) -> Any:
+        self.steps += 1
+        return self.env.step(action)
+
+
+def node_setup(node: NodeSpec, n_actions: int | None) -> tuple[type[BaseAlgorithm], str, dict[str, Any]]:
+    """The node's algorithm class, policy alias and constructor kwargs: its zoo file's entry for its course (else the
+    file's ``default``), then its ``overrides``.
+
+    :param node: a trained node (not a pretrained one)
+    :param n_actions: the action dimension, for a zoo entry's ``noise_type`` (None for a meta-controller)
+    :raises HyperparameterError: a key the algorithm does not accept, naming the file, the key and the allowed keys
+    """
+    algorithm = algorithm_class(node.algorithm)
+    kwargs: dict[str, Any] = {}
+    zoo: dict[str, Any] = {}
+    if node.hyperparams is not None:
+        kwargs, zoo = algorithm_kwargs(algorithm, node.course, node.hyperparams, n_actions=n_actions)
+    # A copy: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and specs may share override dicts.
+    return algorithm, str(zoo.get("policy", "MlpPolicy")), {**kwargs, **copy.deepcopy(node.overrides)}
+
+
+def smdp_options(
+    env: gym.Env, children: Sequence[Skill], option_steps: int, kwargs: dict[str, Any], include_last_skill: bool = False
+) -> tuple[OptionsWrapper, dict[str, Any]]:
+    """The options env of a meta-controller and its DQN kwargs with SMDP-exact targets (h-DQN eq. 5).
+
+    The options' discounted rewards and the buffer's gamma^N use the DQN's own ``gamma``.
+
+    :param env: the low-level course env
+    :param children: the frozen skills to choose from
+    :param option_steps: low-level steps per meta-step
+    :param kwargs: the DQN's constructor kwargs (from :func:`node_setup`)
+    :param include_last_skill: append a one-hot of the last skill to the observation
+    :return: the :class:`~sb3_skilltree.options.OptionsWrapper` and the kwargs with ``gamma``, ``replay_buffer_class``
+        (:class:`~sb3_skilltree.options.SMDPReplayBuffer`) and its ``gamma`` set
+    """
+    gamma = float(kwargs.get("gamma", 0.99))
+    options = OptionsWrapper(
+        env, list(children), option_steps=option_steps, gamma=gamma, include_last_skill=include_last_skill
+    )
+    return options, {
+        **kwargs,
+        "gamma": gamma,
+        "replay_buffer_class": SMDPReplayBuffer,
+        "replay_buffer_kwargs": {"gamma": gamma},
+    }
