@@ -21,16 +21,15 @@ import torch as th
 from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 
+from sb3_skilltree.common.paths import PRETRAINED, hyperparams_file
 from sb3_skilltree.evaluation import EpisodeStats, Predict, evaluate, format_summary_table, rollout, summarize
 from sb3_skilltree.hyperparams import algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, read_low_level_steps
-from sb3_skilltree.tree.build import LowLevelStepCounter
+from sb3_skilltree.options import OptionsWrapper, Skill, load_skill, read_low_level_steps
+from sb3_skilltree.tree.build import LowLevelStepCounter, smdp_options
 
 COURSE = "SkillTree/CheetahSteps-v0"
-PRETRAINED = Path(__file__).resolve().parent / "pretrained"
-ZOO = Path(__file__).resolve().parents[1] / "zoo_hyperparams"
 SKILLS = ("walk", "jump")
-#: The course settings every shipped skill and baseline trained with (examples/ship_skills.sh); the
+#: The course settings every shipped skill and baseline trained with (trees/v0_skills.yml); the
 #: meta-controller trains with them too. Evaluation uses the registered course as it is.
 TRAIN_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
 BASELINES = {"flat DDPG, equal budget": "flat_ddpg_steps", "flat DDPG, meta budget only": "flat_ddpg_steps_meta_budget"}
@@ -50,11 +49,9 @@ def train_meta_controller(
 
     :return: the model, its OptionsWrapper and the low-level steps it used
     """
-    kwargs, _ = algorithm_kwargs(DQN, COURSE, ZOO / "dqn.yml")
-    gamma = float(kwargs.get("gamma", 0.99))
+    kwargs, _ = algorithm_kwargs(DQN, COURSE, hyperparams_file("dqn"))
     counter = LowLevelStepCounter(gym.make(COURSE, **TRAIN_KWARGS))
-    options = OptionsWrapper(counter, skills, option_steps=option_steps, gamma=gamma)
-    kwargs.update(gamma=gamma, replay_buffer_class=SMDPReplayBuffer, replay_buffer_kwargs={"gamma": gamma})
+    options, kwargs = smdp_options(counter, skills, option_steps, kwargs)
     model = DQN("MlpPolicy", Monitor(options), seed=seed, verbose=0, **kwargs)
     model.learn(meta_steps, progress_bar=progress_bar)
     return model, options, counter.steps

@@ -15,7 +15,7 @@ from sb3_skilltree.experiments import (
     write_report,
 )
 from sb3_skilltree.experiments.runner import run_dir
-from sb3_skilltree.hyperparams import HyperparameterError
+from sb3_skilltree.tree.spec import TreeSpecError
 
 TINY = {"learning_starts": 100, "policy_kwargs": {"net_arch": [16, 16]}, "buffer_size": 2000}
 
@@ -133,7 +133,7 @@ def test_parallel_workers(tmp_path):
     [
         ({"course": "SkillTree/NoSuchCourse-v0"}, ValueError, "not a registered environment"),
         ({"algorithm": "PPO"}, ValueError, "unknown algorithm 'PPO'"),
-        ({"overrides": {"learning_startz": 5}}, HyperparameterError, "does not accept override 'learning_startz'"),
+        ({"overrides": {"learning_startz": 5}}, TreeSpecError, "does not accept override 'learning_startz'"),
         ({"env_kwargs": {"reward_mode": "fast"}}, ValueError, "unknown reward_mode 'fast'"),
         ({"steps": 0}, ValueError, "steps and option_steps must be >= 1"),
         ({"option_steps": 0}, ValueError, "steps and option_steps must be >= 1"),

@@ -89,7 +89,7 @@ def test_two_level_tree_and_hashes(tmp_path):
             "root: walk\nnodes:"
             + LEAVES
             + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, hyperparams: no.yml}\n",
-            "not found",
+            "no hyperparameter file 'no.yml'",
         ),
         ("root: nope\nnodes:" + LEAVES, "root 'nope' is not a node"),
         ("root: walk\nnodes:" + LEAVES + "extra: 1\n", "unknown top-level key 'extra'"),

@@ -1,8 +1,10 @@
 """The paper's experiments as data: which agents (arms) train on which course, for how long, with which seeds.
 
-Every arm reads its hyperparameters from ``zoo_hyperparams/<algorithm>.yml`` (the course's entry), with the
-experiment's ``overrides`` on top (shorter warm-up for the short budgets a 2-core CPU allows). Budgets are in
-low-level environment steps for flat agents and in meta-steps (one skill choice) for meta-controllers.
+An arm is a tree node (:func:`arm_nodes`, the same :class:`~sb3_skilltree.tree.spec.NodeSpec` that ``train-tree``
+trains, validated alike): it reads its hyperparameters from ``zoo_hyperparams/<algorithm>.yml`` (the course's entry),
+with the experiment's ``overrides`` on top (shorter warm-up for the short budgets a 2-core CPU allows); a
+meta-controller's children are shipped skills. Budgets are in low-level environment steps for flat agents and in
+meta-steps (one skill choice) for meta-controllers.
 """
 
 from __future__ import annotations
@@ -11,10 +13,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from sb3_skilltree.common.paths import pretrained_skill, zoo_hyperparams_dir
 from sb3_skilltree.envs import COURSE_IDS
 from sb3_skilltree.options import read_low_level_steps
-
-PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
+from sb3_skilltree.tree.spec import NodeSpec, parse_node
 
 #: Reward variants the paper tried for the jumping skill (section 5.2): dense forward reward, a bonus for
 #: standing on the box, a reward for jumping, no torque penalty, sparse rewards for getting onto the box.
@@ -120,6 +122,30 @@ class Experiment:
         return replace(self, arms=tuple(arms))
 
 
+def arm_nodes(arm: Arm, seed: int = 0, hyperparams_dir: str | Path | None = None) -> tuple[NodeSpec, list[NodeSpec]]:
+    """The arm as a tree node and its children (the shipped skills it picks from), checked as a spec's nodes are.
+
+    :param arm: the arm
+    :param seed: the run's seed
+    :param hyperparams_dir: folder of the ``<algorithm>.yml`` zoo files (default: the package's ``zoo_hyperparams``)
+    :raises TreeSpecError: a missing zoo file or skill, an override the algorithm does not accept, ... (naming the arm)
+    """
+    folder = Path(hyperparams_dir) if hyperparams_dir is not None else zoo_hyperparams_dir()
+    raw: dict[str, Any] = {
+        "algorithm": arm.algorithm.lower(),
+        "course": arm.course,
+        "env_kwargs": arm.env_kwargs,
+        "hyperparams": str(folder / f"{arm.algorithm.lower()}.yml"),
+        "overrides": arm.overrides,
+        "steps": arm.steps,
+        "seed": seed,
+    }
+    if arm.is_meta:
+        raw.update(children=list(arm.skills), option_steps=arm.option_steps)
+    children = [parse_node(name, {"pretrained": name}, folder, f"arm {arm.name!r}: skill {name!r}") for name in arm.skills]
+    return parse_node(arm.name, raw, folder, f"arm {arm.name!r}"), children
+
+
 def whole_budget(arm: Arm) -> int:
     """Low-level steps an arm's agent costs: its own budget (a meta-controller: meta-steps x ``option_steps``) plus its
     shipped skills' recorded training steps.
@@ -134,7 +160,7 @@ def skill_training_steps(arm: Arm) -> int:
 
     :param arm: the arm
     """
-    return sum(read_low_level_steps(PRETRAINED / f"{name}.skill.pt") for name in arm.skills)
+    return sum(read_low_level_steps(pretrained_skill(name)) for name in arm.skills)
 
 
 def _walk() -> Experiment:
@@ -309,4 +335,4 @@ def get_experiment(name: str) -> Experiment:
     return EXPERIMENTS[name]
 
 
-__all__ = ["COURSE_IDS", "EXPERIMENTS", "JUMP_REWARD_MODES", "Arm", "Experiment", "get_experiment"]
+__all__ = ["COURSE_IDS", "EXPERIMENTS", "JUMP_REWARD_MODES", "Arm", "Experiment", "arm_nodes", "get_experiment"]

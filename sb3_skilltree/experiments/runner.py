@@ -26,7 +26,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_skilltree.experiments.configs import PRETRAINED, Arm, Experiment, skill_training_steps
+from sb3_skilltree.common.paths import PRETRAINED
+from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.training import (
     EVAL_FIELDS,
     EvaluationCallback,

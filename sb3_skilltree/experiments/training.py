@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import inspect
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,13 +17,10 @@ from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
 from sb3_skilltree.evaluation import EpisodeStats, evaluate
-from sb3_skilltree.experiments.configs import PRETRAINED, Arm
-from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
-from sb3_skilltree.options.skill_io import algorithm_class
-from sb3_skilltree.tree.build import LowLevelStepCounter
+from sb3_skilltree.experiments.configs import Arm, arm_nodes
+from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
 
-ZOO = Path(__file__).resolve().parents[2] / "zoo_hyperparams"
 EVAL_SEED = 10_000
 EVAL_FIELDS = (
     "timesteps",
@@ -44,26 +40,16 @@ EVAL_FIELDS = (
 def arm_setup(
     arm: Arm, n_actions: int | None, hyperparams_dir: str | Path | None = None
 ) -> tuple[type[BaseAlgorithm], str, dict[str, Any]]:
-    """The arm's algorithm class, policy alias and constructor kwargs (zoo file entry, then the overrides).
+    """The arm's algorithm class, policy alias and constructor kwargs: its node's (:func:`arm_nodes`, then
+    :func:`~sb3_skilltree.tree.build.node_setup`), as ``train-tree`` would build them.
 
     :param arm: the arm
     :param n_actions: action dimension (for ``noise_type``); None for a meta-controller
-    :param hyperparams_dir: folder of the zoo files (default :data:`ZOO`)
-    :raises HyperparameterError: a zoo key or override the algorithm does not accept, naming file, key and allowed keys
+    :param hyperparams_dir: folder of the zoo files (default: the package's ``zoo_hyperparams``)
+    :raises ValueError: a zoo key or override the algorithm does not accept, naming the file or arm, key and allowed keys
     """
-    algorithm = algorithm_class(arm.algorithm)
-    path = Path(hyperparams_dir or ZOO) / f"{arm.algorithm.lower()}.yml"
-    if not path.is_file():
-        raise ValueError(f"arm {arm.name!r}: no hyperparameter file {path}")
-    kwargs, zoo = algorithm_kwargs(algorithm, arm.course, path, n_actions=n_actions)
-    accepted = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model"}
-    for key in arm.overrides:
-        if key not in accepted:
-            raise HyperparameterError(
-                f"arm {arm.name!r}: {arm.algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}"
-            )
-    # Copies: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and arms may share override dicts.
-    return algorithm, str(zoo.get("policy", "MlpPolicy")), {**kwargs, **copy.deepcopy(arm.overrides)}
+    node, _ = arm_nodes(arm, hyperparams_dir=hyperparams_dir)
+    return node_setup(node, n_actions)
 
 
 def course_section(env: gym.Env) -> tuple[float, float] | None:
@@ -113,16 +99,15 @@ class RunContext:
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
         self.options: OptionsWrapper | None = None
+        node, children = arm_nodes(arm, seed, hyperparams_dir)
         if arm.is_meta:
-            self.algorithm, self.policy, self.kwargs = arm_setup(arm, None, hyperparams_dir)
-            gamma = float(self.kwargs.get("gamma", 0.99))
-            skills = [load_skill(PRETRAINED / f"{name}.skill.pt") for name in arm.skills]
-            self.options = OptionsWrapper(self.counter, skills, option_steps=arm.option_steps, gamma=gamma)
-            self.kwargs.update(gamma=gamma, replay_buffer_class=SMDPReplayBuffer, replay_buffer_kwargs={"gamma": gamma})
+            self.algorithm, self.policy, self.kwargs = node_setup(node, None)
+            skills = [load_skill(child.pretrained) for child in children]  # type: ignore[arg-type]
+            self.options, self.kwargs = smdp_options(self.counter, skills, node.option_steps, self.kwargs)
             train_env: gym.Env = self.options
         else:
             n_actions = int(np.prod(self.counter.action_space.shape))  # type: ignore[arg-type]
-            self.algorithm, self.policy, self.kwargs = arm_setup(arm, n_actions, hyperparams_dir)
+            self.algorithm, self.policy, self.kwargs = node_setup(node, n_actions)
             train_env = self.counter
         # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
         # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.

@@ -197,7 +197,8 @@ def _file(where: str, key: str, value: Any, base_dir: Path, by_name: Any) -> str
             raise TreeSpecError(f"{where}: {key}: {error}") from None
     resolved = (base_dir / value).resolve()
     if not resolved.is_file():
-        raise TreeSpecError(f"{where}: {key} file {value!r} not found (looked at {resolved})")
+        noun = {"hyperparams": "hyperparameter", "pretrained": "skill"}.get(key, key)
+        raise TreeSpecError(f"{where}: no {noun} file {value!r} (looked at {resolved})")
     return str(resolved)
 
 
