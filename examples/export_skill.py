@@ -13,8 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
+from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.options import Skill, save_skill
-from sb3_skilltree.options.skill_io import algorithm_class
 
 
 def main() -> None:

@@ -20,16 +20,15 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
-from sb3_skilltree import NAF
+from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.evaluation import evaluate
 
-ALGOS = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "naf": NAF}
+ALGOS = ("ddpg", "naf", "sac", "td3")  # the continuous-action algorithms of sb3_skilltree.common.algorithms
 
 
 class SaveAt(BaseCallback):
@@ -88,7 +87,7 @@ def main() -> None:
     kwargs: dict = {}
     if args.algo != "sac":
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n_actions), args.noise_std * np.ones(n_actions))
-    model = ALGOS[args.algo](
+    model = algorithm_class(args.algo)(
         "MlpPolicy",
         env,
         learning_rate=args.learning_rate,

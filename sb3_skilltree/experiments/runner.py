@@ -26,6 +26,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.experiments.configs import PRETRAINED, Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.training import (
     EVAL_FIELDS,
@@ -36,7 +37,6 @@ from sb3_skilltree.experiments.training import (
     evaluation_rows,
     truncate_evaluations,
 )
-from sb3_skilltree.options.skill_io import KNOWN_ALGORITHMS
 
 RESULT = "result.json"
 
@@ -114,8 +114,8 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
         if arm.course not in gym.registry:
             skilltree = sorted(k for k in gym.registry if k.startswith("SkillTree/"))
             raise ValueError(f"{where}: {arm.course!r} is not a registered environment; SkillTree IDs: {skilltree}")
-        if arm.algorithm not in KNOWN_ALGORITHMS:
-            raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(KNOWN_ALGORITHMS)}")
+        if arm.algorithm not in ALGORITHMS:
+            raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(ALGORITHMS)}")
         if arm.steps < 1 or arm.option_steps < 1:
             raise ValueError(f"{where}: steps and option_steps must be >= 1, got {arm.steps} and {arm.option_steps}")
         for kwargs in (arm.env_kwargs, arm.eval_kwargs):

@@ -17,11 +17,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
+from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.evaluation import EpisodeStats, evaluate
 from sb3_skilltree.experiments.configs import PRETRAINED, Arm
 from sb3_skilltree.hyperparams import HyperparameterError, algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill
-from sb3_skilltree.options.skill_io import algorithm_class
 from sb3_skilltree.tree.train import LowLevelStepCounter
 
 ZOO = Path(__file__).resolve().parents[2] / "zoo_hyperparams"

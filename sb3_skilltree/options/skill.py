@@ -15,6 +15,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import is_vectorized_observation
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_skilltree.common.algorithms import infer_algorithm
+
 if TYPE_CHECKING:
     from sb3_skilltree.options.wrapper import OptionsWrapper
 
@@ -156,8 +158,6 @@ class Skill:
             algorithm = algorithm or type(model).__name__
         elif isinstance(model, BasePolicy):
             policy = model
-            from sb3_skilltree.options.skill_io import infer_algorithm
-
             algorithm = algorithm or infer_algorithm(model)
         else:
             raise TypeError(f"Skill model must be an SB3 algorithm or policy, got {type(model).__name__}")

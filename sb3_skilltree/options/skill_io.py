@@ -32,51 +32,13 @@ import numpy as np
 import stable_baselines3
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
+from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.options.skill import ObsNormalization, Skill, TerminationFn
 
 FORMAT = "sb3-skilltree-skill"
 FORMAT_VERSION = 1
-
-# Algorithms whose policies a skill file can rebuild (module, class name), checked in this order when the
-# algorithm of a bare policy has to be inferred. Nothing outside this table is ever imported by name.
-KNOWN_ALGORITHMS: dict[str, tuple[str, str]] = {
-    "TD3": ("stable_baselines3", "TD3"),
-    "DDPG": ("stable_baselines3", "DDPG"),
-    "SAC": ("stable_baselines3", "SAC"),
-    "DQN": ("stable_baselines3", "DQN"),
-    "NAF": ("sb3_skilltree.naf", "NAF"),
-}
-
-
-def algorithm_class(name: str) -> type[BaseAlgorithm]:
-    """
-    :param name: Algorithm name, a key of ``KNOWN_ALGORITHMS`` (``"DDPG"``, ``"TD3"``, ``"SAC"``, ``"DQN"``, ``"NAF"``)
-    :return: The algorithm class (imported on first use; ValueError for an unknown name)
-    """
-    if name not in KNOWN_ALGORITHMS:
-        raise ValueError(f"Unknown skill algorithm {name!r}; supported: {sorted(KNOWN_ALGORITHMS)}")
-    module_name, class_name = KNOWN_ALGORITHMS[name]
-    module = __import__(module_name, fromlist=[class_name])
-    return getattr(module, class_name)
-
-
-def infer_algorithm(policy: BasePolicy) -> str:
-    """
-    :param policy: An SB3 policy
-    :return: The first known algorithm whose ``policy_aliases`` hold its class (else the class name)
-    """
-    for name in KNOWN_ALGORITHMS:
-        try:
-            aliases = algorithm_class(name).policy_aliases
-        except ImportError:  # NAF not importable: it cannot have made this policy either
-            continue
-        if any(cls is type(policy) for cls in aliases.values()):
-            return name
-    return type(policy).__name__
-
 
 # The modules of each algorithm's policy that act (``predict``): a skill file stores only these. Critics, target
 # networks and twin networks are for training, which a frozen skill never does (fine-tune from the SB3 ``.zip``).

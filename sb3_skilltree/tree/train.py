@@ -24,10 +24,10 @@ import gymnasium as gym
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 
+from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 from sb3_skilltree.hyperparams import algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, save_skill
-from sb3_skilltree.options.skill_io import algorithm_class
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
 
 MANIFEST = "manifest.json"
