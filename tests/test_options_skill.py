@@ -96,9 +96,9 @@ def test_bad_arguments():
     model = make(DDPG)
     with pytest.raises(TypeError, match="SB3 algorithm or policy"):
         Skill(object(), "x", 3)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="max_steps must be >= 1"):
+    with pytest.raises(ValueError, match="max_steps must be an integer >= 1, got 0"):
         Skill(model, "x", 0)
-    with pytest.raises(TypeError, match="max_steps must be an int"):
+    with pytest.raises(TypeError, match="max_steps must be an integer >= 1, got float"):
         Skill(model, "x", 2.0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="non-empty string"):
         Skill(model, "", 3)

@@ -154,7 +154,7 @@ def test_bad_inputs(pendulum_models):
     pendulum = gym.make("Pendulum-v1")
     with pytest.raises(ValueError, match="at least one skill"):
         OptionsWrapper(pendulum, [])
-    with pytest.raises(ValueError, match="option_steps must be >= 1"):
+    with pytest.raises(ValueError, match="option_steps must be an integer >= 1, got 0"):
         OptionsWrapper(pendulum, pendulum_models, option_steps=0)
     with pytest.raises(TypeError, match="option_steps"):
         OptionsWrapper(pendulum, pendulum_models, option_steps=2.5)  # type: ignore[arg-type]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -16,9 +16,8 @@ from stable_baselines3.common.utils import is_vectorized_observation
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_skilltree.common.algorithms import infer_algorithm
-
-if TYPE_CHECKING:
-    from sb3_skilltree.options.wrapper import OptionsWrapper
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
 
 #: A termination predicate: called with the observation and the ``info`` of each low-level step.
 TerminationFn = Callable[[Any, dict[str, Any]], bool]
@@ -101,19 +100,6 @@ def as_normalization(value: ObsNormalization | Mapping[str, Any] | None) -> ObsN
     raise TypeError(f"normalization must be an ObsNormalization, a mapping or None, got {type(value).__name__}")
 
 
-def check_steps(value: Any, what: str) -> int:
-    """
-    :param value: A step count
-    :param what: What it is, for the error message
-    :return: ``value`` as an int, if it is an int >= 1 (else ValueError, or TypeError for a non-int)
-    """
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{what} must be an int >= 1, got {value!r}")
-    if value < 1:
-        raise ValueError(f"{what} must be >= 1, got {value}")
-    return int(value)
-
-
 class Skill:
     """
     A frozen SB3 model used as an option: it acts with ``predict(deterministic=True)`` under ``torch.no_grad``
@@ -168,7 +154,7 @@ class Skill:
         self.model = model
         self.policy = policy
         self.name = name
-        self.max_steps = check_steps(max_steps, f"Skill {name!r} max_steps")
+        self.max_steps = check_int(f"Skill {name!r} max_steps", max_steps)
         self.termination = termination
         self.algorithm = algorithm
         self.normalization = as_normalization(normalization)
@@ -200,11 +186,9 @@ class Skill:
             param.requires_grad_(False)
 
     def _init_children(self, children: Sequence[Skill | BaseAlgorithm | BasePolicy], option_steps: int | None) -> None:
-        from sb3_skilltree.options.wrapper import as_skill, extended_observation_space, one_hot_rows, option_limit
-
         if option_steps is None:
             raise ValueError(f"Meta-skill {self.name!r} needs option_steps (the OptionsWrapper's) along with its children")
-        self.option_steps = check_steps(option_steps, f"Meta-skill {self.name!r} option_steps")
+        self.option_steps = check_int(f"Meta-skill {self.name!r} option_steps", option_steps)
         if len(children) == 0:
             raise ValueError(f"Meta-skill {self.name!r} needs at least one child skill")
         kids = tuple(as_skill(child, i, self.option_steps) for i, child in enumerate(children))
@@ -265,7 +249,7 @@ class Skill:
     def from_options(
         cls,
         model: BaseAlgorithm | BasePolicy,
-        options: OptionsWrapper | gym.Env,
+        options: gym.Env,
         name: str,
         max_steps: int,
         termination: TerminationFn | None = None,
@@ -275,7 +259,7 @@ class Skill:
         Turn a meta-controller trained over ``options`` into a skill for a higher level.
 
         :param model: The trained meta-controller (e.g. a DQN), acting on ``options.observation_space``
-        :param options: The OptionsWrapper it was trained on (or a Gymnasium wrapper around one): its skills,
+        :param options: The OptionsWrapper it was trained on (or a Gymnasium wrapper around one): its ``skills``,
             ``option_steps`` and ``include_last_skill`` are copied
         :param name: Name of the meta-skill
         :param max_steps: Most low-level steps one invocation of the meta-skill runs for
@@ -283,24 +267,22 @@ class Skill:
         :param kwargs: Other ``Skill`` keyword arguments (e.g. ``normalization``)
         :return: The meta-skill
         """
-        from sb3_skilltree.options.wrapper import OptionsWrapper
-
         env: Any = options
-        while not isinstance(env, OptionsWrapper):
+        # Duck-typed (this module sits below wrapper.py): the OptionsWrapper is the env that has its three properties.
+        while not all(hasattr(env, attr) for attr in ("skills", "option_steps", "include_last_skill")):
             if not isinstance(env, gym.Wrapper):
                 raise TypeError(
                     f"from_options needs the OptionsWrapper the model was trained on, got {type(options).__name__}"
                 )
             env = env.env
-        options = env
         return cls(
             model,
             name,
             max_steps,
             termination,
-            children=options.skills,
-            option_steps=options.option_steps,
-            include_last_skill=options.include_last_skill,
+            children=env.skills,
+            option_steps=env.option_steps,
+            include_last_skill=env.include_last_skill,
             **kwargs,
         )
 
@@ -396,3 +378,26 @@ class Skill:
     def __repr__(self) -> str:
         kids = f", children={[c.name for c in self.children]}" if self.children else ""
         return f"Skill({self.name!r}, {self.algorithm}, max_steps={self.max_steps}{kids})"
+
+
+def option_limit(skill: Skill, option_steps: int) -> int:
+    """
+    :param skill: A skill
+    :param option_steps: The OptionsWrapper's cap on the low-level steps of one meta-step
+    :return: The most low-level steps one invocation of ``skill`` may take
+    """
+    return min(skill.max_steps, option_steps)
+
+
+def as_skill(obj: Skill | BaseAlgorithm | BasePolicy, index: int, max_steps: int) -> Skill:
+    """
+    :param obj: A Skill, or a plain SB3 model/policy to wrap with default settings
+    :param index: Position in the skill list (used in the default name, e.g. ``DDPG_0``)
+    :param max_steps: ``max_steps`` given to a wrapped model
+    :return: A Skill
+    """
+    if isinstance(obj, Skill):
+        return obj
+    if isinstance(obj, BaseAlgorithm | BasePolicy):
+        return Skill(obj, f"{type(obj).__name__}_{index}", max_steps)
+    raise TypeError(f"Skill {index} must be a Skill or an SB3 model, got {type(obj).__name__}")

@@ -11,53 +11,9 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
-from sb3_skilltree.options.skill import Skill, check_steps
-
-
-def extended_observation_space(space: spaces.Space, n_skills: int) -> spaces.Box:
-    """
-    :param space: The environment's observation space (a 1-D ``Box``)
-    :param n_skills: Number of skills
-    :return: The space of the observation followed by a one-hot of the last skill
-    :raises TypeError: if the space is not a 1-D Box
-    """
-    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
-        raise TypeError(f"include_last_skill needs a 1-D Box observation space, got {space}")
-    low = np.concatenate([space.low, np.zeros(n_skills, dtype=space.dtype)])
-    high = np.concatenate([space.high, np.ones(n_skills, dtype=space.dtype)])
-    return spaces.Box(low=low, high=high, dtype=space.dtype)  # type: ignore[arg-type]
-
-
-def one_hot_rows(n_skills: int, dtype: Any) -> np.ndarray:
-    """
-    :param n_skills: Number of skills
-    :param dtype: Observation dtype
-    :return: ``n_skills + 1`` rows: the one-hots of each skill, then all zeros (no skill has run yet)
-    """
-    return np.concatenate([np.eye(n_skills, dtype=dtype), np.zeros((1, n_skills), dtype=dtype)])
-
-
-def option_limit(skill: Skill, option_steps: int) -> int:
-    """
-    :param skill: A skill
-    :param option_steps: The OptionsWrapper's cap on the low-level steps of one meta-step
-    :return: The most low-level steps one invocation of ``skill`` may take
-    """
-    return min(skill.max_steps, option_steps)
-
-
-def as_skill(obj: Skill | BaseAlgorithm | BasePolicy, index: int, max_steps: int) -> Skill:
-    """
-    :param obj: A Skill, or a plain SB3 model/policy to wrap with default settings
-    :param index: Position in the skill list (used in the default name, e.g. ``DDPG_0``)
-    :param max_steps: ``max_steps`` given to a wrapped model
-    :return: A Skill
-    """
-    if isinstance(obj, Skill):
-        return obj
-    if isinstance(obj, BaseAlgorithm | BasePolicy):
-        return Skill(obj, f"{type(obj).__name__}_{index}", max_steps)
-    raise TypeError(f"Skill {index} must be a Skill or an SB3 model, got {type(obj).__name__}")
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
+from sb3_skilltree.options.skill import Skill, as_skill, option_limit
 
 
 class OptionsWrapper(gym.Wrapper):
@@ -98,7 +54,7 @@ class OptionsWrapper(gym.Wrapper):
         include_last_skill: bool = False,
     ):
         super().__init__(env)
-        self._option_steps = check_steps(option_steps, "option_steps")
+        self._option_steps = check_int("option_steps", option_steps)
         if isinstance(gamma, bool) or not isinstance(gamma, float | int) or not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma!r}")
         self._gamma = float(gamma)
