@@ -8,9 +8,9 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
+from sb3_skilltree.common.paths import hyperparams_file
 from sb3_skilltree.hyperparams import read_zoo_file
 from sb3_skilltree.wrappers import ScaleReward
-from sb3_skilltree.zoo import ZOO_HYPERPARAMS
 
 
 def _rollout(env: gym.Env, seed: int, n_steps: int) -> tuple[list[np.ndarray], list]:
@@ -88,7 +88,7 @@ def test_rl_zoo3_env_wrapper_entry_builds_it():
 
 def test_every_env_wrapper_of_the_naf_zoo_file_builds():
     utils = pytest.importorskip("rl_zoo3.utils")
-    table = read_zoo_file(ZOO_HYPERPARAMS / "naf.yml")
+    table = read_zoo_file(hyperparams_file("naf"))
     wrapped = {env_id: entry for env_id, entry in table.items() if "env_wrapper" in entry}
     assert "HalfCheetah-v5" in wrapped
     for env_id, entry in wrapped.items():

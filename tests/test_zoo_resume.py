@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sb3_skilltree import zoo
+from sb3_skilltree.zoo.options import complete_pickle, saved_num_timesteps
 
 pytest.importorskip("rl_zoo3")
 
@@ -45,7 +46,7 @@ def _interrupt_after_checkpoint(log_folder: Path, sig: int, ready: str = "rl_mod
     process, output = _zoo(log_folder)
     deadline = time.monotonic() + 120
     try:
-        while not (zoo._complete_pickle(run / ready) if ready.endswith(".pkl") else zoo._saved_num_timesteps(run / ready)):
+        while not (complete_pickle(run / ready) if ready.endswith(".pkl") else saved_num_timesteps(run / ready)):
             assert process.poll() is None, output.read_text()
             assert time.monotonic() < deadline, f"no {ready} within 120 s"
             time.sleep(0.02)
@@ -76,7 +77,7 @@ def _buffer(path: Path):
 
 def _assert_continues(resumed: Path, checkpoint: zoo.Checkpoint) -> None:
     """The resumed run ends at TOTAL steps and its buffer starts with the checkpoint's transitions."""
-    assert zoo._saved_num_timesteps(resumed / "Pendulum-v1.zip") == TOTAL
+    assert saved_num_timesteps(resumed / "Pendulum-v1.zip") == TOTAL
     assert checkpoint.replay_buffer is not None
     before, after = _buffer(checkpoint.replay_buffer), _buffer(resumed / "replay_buffer.pkl")
     assert before.pos > 0
@@ -90,7 +91,7 @@ def _assert_continues(resumed: Path, checkpoint: zoo.Checkpoint) -> None:
 
 def test_sigterm_saves_and_resume_continues(tmp_path):
     run = _interrupt_after_checkpoint(tmp_path, signal.SIGTERM)
-    steps = zoo._saved_num_timesteps(run / "Pendulum-v1.zip")  # the save on interrupt
+    steps = saved_num_timesteps(run / "Pendulum-v1.zip")  # the save on interrupt
     assert steps is not None and 250 <= steps < TOTAL
     checkpoint = zoo.find_checkpoint(tmp_path, "ddpg", "Pendulum-v1")
     assert checkpoint == zoo.Checkpoint(run / "Pendulum-v1.zip", steps, run / "replay_buffer.pkl")

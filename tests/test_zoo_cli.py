@@ -4,11 +4,12 @@ import sys
 import pytest
 
 from sb3_skilltree import zoo
+from sb3_skilltree.common.paths import hyperparams_file
 
 
 def test_defaults_added_only_when_missing():
     args = zoo.zoo_argv("train", ["--algo", "naf", "--env", "SkillTree/CheetahBox-v0"])
-    assert args[-4:] == ["--gym-packages", "sb3_skilltree", "--conf-file", str(zoo.ZOO_HYPERPARAMS / "naf.yml")]
+    assert args[-4:] == ["--gym-packages", "sb3_skilltree", "--conf-file", str(hyperparams_file("naf"))]
     mine = zoo.zoo_argv("train", ["--algo=ddpg", "-conf", "mine.yml", "--gym-packages", "other"])
     assert mine == ["--algo=ddpg", "-conf", "mine.yml", "--gym-packages", "other"]
     assert zoo.zoo_argv("enjoy", ["--algo", "naf"]) == ["--algo", "naf", "--gym-packages", "sb3_skilltree"]

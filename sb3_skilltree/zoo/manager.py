@@ -61,7 +61,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_skilltree.zoo import ZooOptions
+from sb3_skilltree.zoo.options import ZooOptions
 
 HEARTBEAT_KEY = "sb3_skilltree:heartbeat"
 WORKER = f"{socket.gethostname()}:{os.getpid()}"

@@ -18,7 +18,7 @@ from optuna.distributions import FloatDistribution  # noqa: E402
 from optuna.storages import RetryHeartbeatStaleTrialCallback  # noqa: E402
 from optuna.trial import TrialState  # noqa: E402
 
-from sb3_skilltree.zoo_optuna import GlobalBudgetStudy, make_storage  # noqa: E402
+from sb3_skilltree.zoo.manager import GlobalBudgetStudy, make_storage  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST = socket.gethostname()
