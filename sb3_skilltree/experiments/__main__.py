@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 
+from sb3_skilltree.checkpoint import TrainingInterrupted
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.runner import check_experiment, run_experiment
@@ -72,8 +73,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if not args.report_only:
-        from sb3_skilltree.checkpoint import TrainingInterrupted
-
         try:
             run_experiment(
                 experiment, seeds, args.runs_dir, args.workers, args.checkpoint_freq, progress_bar=not args.no_progress

@@ -26,6 +26,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.experiments.configs import PRETRAINED, Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.training import (
@@ -76,8 +77,6 @@ def _check_numbers(experiment: Experiment) -> None:
 
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
     """A finished or interrupted run in the folder must have been asked for the same budget."""
-    from sb3_skilltree.checkpoint import read_checkpoint
-
     folder = run_dir(runs_dir, experiment, arm, seed)
     result = folder / RESULT
     if result.is_file():
@@ -158,8 +157,6 @@ def run_one(
     :param position: line of the progress bar
     :return: the result (also in ``result.json``)
     """
-    from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
-
     directory = run_dir(runs_dir, experiment, arm, seed)
     if (directory / RESULT).is_file():
         return json.loads((directory / RESULT).read_text())
