@@ -26,6 +26,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
+from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.training import (
@@ -37,7 +39,6 @@ from sb3_skilltree.experiments.training import (
     evaluation_rows,
     truncate_evaluations,
 )
-from sb3_skilltree.options.skill_io import KNOWN_ALGORITHMS
 
 RESULT = "result.json"
 
@@ -77,8 +78,6 @@ def _check_numbers(experiment: Experiment) -> None:
 
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
     """A finished or interrupted run in the folder must have been asked for the same budget."""
-    from sb3_skilltree.checkpoint import read_checkpoint
-
     folder = run_dir(runs_dir, experiment, arm, seed)
     result = folder / RESULT
     if result.is_file():
@@ -115,8 +114,8 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
         if arm.course not in gym.registry:
             skilltree = sorted(k for k in gym.registry if k.startswith("SkillTree/"))
             raise ValueError(f"{where}: {arm.course!r} is not a registered environment; SkillTree IDs: {skilltree}")
-        if arm.algorithm not in KNOWN_ALGORITHMS:
-            raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(KNOWN_ALGORITHMS)}")
+        if arm.algorithm not in ALGORITHMS:
+            raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(ALGORITHMS)}")
         if arm.steps < 1 or arm.option_steps < 1:
             raise ValueError(f"{where}: steps and option_steps must be >= 1, got {arm.steps} and {arm.option_steps}")
         for kwargs in (arm.env_kwargs, arm.eval_kwargs):
@@ -159,8 +158,6 @@ def run_one(
     :param position: line of the progress bar
     :return: the result (also in ``result.json``)
     """
-    from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
-
     directory = run_dir(runs_dir, experiment, arm, seed)
     if (directory / RESULT).is_file():
         return json.loads((directory / RESULT).read_text())
