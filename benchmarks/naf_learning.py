@@ -195,7 +195,7 @@ def mu_saturation_report(model: NAF, rng: np.random.Generator, batch_size: int =
     Where NAF's mu(x) sits at the bounds: the fraction of ``|mu| > MU_SATURATION`` on a uniform replay sample (what
     training regresses on) and on the latest ``batch_size`` replay states (what the policy visits now), each with
     batch norm in eval mode (running statistics: how the policy acts) and in train mode (the minibatch's statistics:
-    what the loss and ``mu_regularization`` see). The train-mode pass runs on a copy, so the running statistics of the
+    what the loss sees). The train-mode pass runs on a copy, so the running statistics of the
     model are not touched.
 
     :param model: A NAF model with a filled replay buffer

@@ -48,15 +48,14 @@ def running_stats(module: th.nn.Module) -> list[th.Tensor]:
     return [buf.clone() for name, buf in module.named_buffers() if "running_" in name]
 
 
-@pytest.mark.parametrize("batch_norm", [True, "renorm"])
-def test_batch_norm_stats_change_in_train_not_in_predict(batch_norm: bool | str) -> None:
+def test_batch_norm_stats_change_in_train_not_in_predict() -> None:
     model = NAF(
         "MlpPolicy",
         "Pendulum-v1",
         learning_starts=50,
         batch_size=32,
         seed=0,
-        policy_kwargs=dict(net_arch=[16], batch_norm=batch_norm),
+        policy_kwargs=dict(net_arch=[16], batch_norm=True),
     )
     model.learn(total_timesteps=100)
     obs = np.random.default_rng(0).uniform(-1, 1, (16, 3)).astype(np.float32)

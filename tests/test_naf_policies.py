@@ -1,7 +1,5 @@
 """The quadratic NAF head: P symmetric positive definite, Q(x, mu) = V, argmax_u Q = mu, NAF-P noise covariance."""
 
-from copy import deepcopy
-
 import numpy as np
 import pytest
 import torch as th
@@ -10,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.utils import ConstantSchedule
 
-from sb3_skilltree.common.torch_layers import BatchRenorm1d
-from sb3_skilltree.naf.policies import MultiInputPolicy, NAFNetwork, NAFPolicy
+from sb3_skilltree.naf.policies import MultiInputPolicy, NAFNetwork, NAFPolicy, drop_removed_options
 
 
 def make_policy(obs_dim: int, action_dim: int, seed: int = 0, **kwargs) -> NAFPolicy:
@@ -158,165 +155,89 @@ def test_naf_p_noise_has_covariance_c_times_inverse_p() -> None:
     th.testing.assert_close(empirical, expected, rtol=0.05, atol=5e-4)
 
 
-@pytest.mark.parametrize("batch_norm, norm_class", [(True, th.nn.BatchNorm1d), ("renorm", BatchRenorm1d)])
-def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist(batch_norm: bool | str, norm_class: type) -> None:
-    policy = make_policy(3, 2, batch_norm=batch_norm, share_trunk=False)
+def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist() -> None:
+    policy = make_policy(3, 2, batch_norm=True, share_trunk=False)
     assert not policy.naf_net_target.training
     for p, p_target in zip(policy.naf_net.parameters(), policy.naf_net_target.parameters(), strict=True):
         assert th.equal(p, p_target) and p is not p_target
-    assert sum(isinstance(m, norm_class) for m in policy.naf_net.modules()) == 9  # input + 2 hidden, 3 heads
-    assert not any(
-        isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)) and not isinstance(m, norm_class) for m in policy.naf_net.modules()
-    )
+    assert sum(isinstance(m, th.nn.BatchNorm1d) for m in policy.naf_net.modules()) == 9  # input + 2 hidden, 3 heads
     policy.set_training_mode(True)
     assert policy.naf_net.training and not policy.naf_net_target.training
 
 
-def test_layer_norm_does_not_depend_on_the_batch_or_the_mode() -> None:
-    policy = make_policy(3, 2, layer_norm=True)
-    assert not any(isinstance(m, th.nn.BatchNorm1d) for m in policy.modules())
-    assert all("running_" not in name for name, _ in policy.naf_net.named_buffers())
-    obs = th.randn(8, 3)
-    with th.no_grad():
-        eval_mu = policy.naf_net(obs)
-        policy.set_training_mode(True)
-        train_mu = policy.naf_net(obs)
-        single_mu = policy.naf_net(obs[:1])
-    th.testing.assert_close(eval_mu, train_mu)
-    th.testing.assert_close(eval_mu[:1], single_mu)
-
-
-@pytest.mark.parametrize("share_trunk", [True, False])
-@pytest.mark.parametrize("batch_norm", [True, "renorm"])
-def test_joint_evaluation_with_next_observations(share_trunk: bool, batch_norm: bool | str) -> None:
-    policy = make_policy(3, 2, batch_norm=batch_norm, share_trunk=share_trunk)
-    obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
-    net = policy.naf_net
-    with th.no_grad():
-        # Evaluation mode: the joint pass gives the same Q as the plain one, and V(x') of the plain value head
-        plain, joint = net.evaluate(obs, actions), net.evaluate(obs, actions, next_obs)
-        assert plain.next_values is None and joint.next_values is not None
-        for a, b in zip(plain[:5], joint[:5], strict=True):
-            th.testing.assert_close(a, b)
-        th.testing.assert_close(joint.next_values, net.value(next_obs))
-        # Training mode: V(x) and V(x') are those of the stacked batch (one set of batch statistics); each pass
-        # moves the running statistics, which batch renormalisation reads, so both start from the same ones
-        policy.set_training_mode(True)
-        state = deepcopy(net.state_dict())
-        joint = net.evaluate(obs, actions, next_obs)
-        net.load_state_dict(state)
-        stacked_values = net.value(th.cat((obs, next_obs)))
-    th.testing.assert_close(joint.values, stacked_values[:8])
-    th.testing.assert_close(joint.next_values, stacked_values[8:])
-
-
-def test_clip_mode_centres_the_advantage_on_the_linear_mu_head() -> None:
-    policy = make_policy(3, 2, seed=2, mu_squash="clip")
-    net = policy.naf_net
-    assert isinstance(net.mu_net, th.nn.Linear)
-    obs = th.randn(64, 3)
-    with th.no_grad():
-        net.mu_net.bias.copy_(th.tensor([3.0, 0.0]))  # the first entry of m(x) beyond the bound, the second mostly inside
-        mu_raw = net.mu_net(net._latent(obs))
-        mu = net(obs)
-        actions = th.rand(64, 2) * 2 - 1
-        out = net.evaluate(obs, actions)
-        precision = net.precision(obs)
-        at_mu = net.evaluate(obs, mu)
-    # The policy acts with clip(m(x)); the quadratic peaks at m(x) itself
-    th.testing.assert_close(mu, mu_raw.clamp(-1, 1))
-    assert th.all(mu_raw[:, 0] > 1) and th.all(mu[:, 0] == 1)
-    th.testing.assert_close(out.mu_raw, mu_raw)
-    delta = (actions - mu_raw).unsqueeze(-1)
-    expected = -0.5 * (delta.transpose(1, 2) @ precision @ delta).squeeze(-1)
-    th.testing.assert_close(out.advantages, expected, rtol=1e-4, atol=1e-5)
-    # The greedy value is Q(x, clip(m(x))): below V(x) where m(x) is outside the box, V(x) where it is inside
-    greedy = net.greedy_value(obs)
-    th.testing.assert_close(greedy, at_mu.q_values)
-    assert th.all(greedy < net.value(obs))
-    inside = make_policy(3, 2, seed=2, mu_squash="clip").naf_net
-    with th.no_grad():
-        inside.mu_net.weight.zero_()
-        inside.mu_net.bias.fill_(0.5)
-        th.testing.assert_close(inside.greedy_value(obs), inside.value(obs))
-
-
-def test_clip_mode_keeps_a_gradient_on_mu_beyond_the_bounds() -> None:
-    # mu's head far out (pre-tanh 8, deep in tanh's tail): Q's gradient on the mu head vanishes with tanh, not with clip
-    grads = {}
-    for mu_squash in ("tanh", "clip"):
-        net = make_policy(3, 1, seed=4, mu_squash=mu_squash).naf_net
-        with th.no_grad():
-            net.mu_net.bias.fill_(8.0)
-        obs = th.randn(32, 3)
-        net.evaluate(obs, th.zeros(32, 1)).q_values.sum().backward()
-        grads[mu_squash] = float(net.mu_net.bias.grad.abs().sum())  # type: ignore[union-attr]
-    assert grads["tanh"] < 1e-4 < grads["clip"]
-
-
-@pytest.mark.parametrize("share_trunk", [True, False])
-def test_clip_mode_joint_evaluation_gives_the_greedy_value_of_next_observations(share_trunk: bool) -> None:
-    policy = make_policy(3, 2, batch_norm=True, mu_squash="clip", share_trunk=share_trunk)
-    net = policy.naf_net
-    obs, next_obs, actions = th.randn(8, 3), th.randn(8, 3), th.rand(8, 2) * 2 - 1
-    with th.no_grad():
-        (net.mu_net if share_trunk else net.mu_net[-1]).bias.fill_(2.0)  # m(x) beyond the bound
-        plain, joint = net.evaluate(obs, actions), net.evaluate(obs, actions, next_obs)
-        for a, b in zip(plain[:5], joint[:5], strict=True):
-            th.testing.assert_close(a, b)
-        th.testing.assert_close(joint.next_values, net.greedy_value(next_obs))
-        assert th.all(joint.next_values < net.value(next_obs))
-        # Training mode: every head sees x and x' in one batch (with separate heads, each head's own batch norm too)
-        policy.set_training_mode(True)
-        joint = net.evaluate(obs, actions, next_obs)
-        stacked_obs = th.cat((obs, next_obs))
-        stacked = net.evaluate(stacked_obs, th.cat((actions, actions)))
-        stacked_greedy = net.greedy_value(stacked_obs)
-        alone = net.evaluate(obs, actions)
-    for joint_part, stacked_part in zip(joint[:5], stacked[:5], strict=True):
-        th.testing.assert_close(joint_part, stacked_part[:8])
-    th.testing.assert_close(joint.next_values, stacked_greedy[8:])
-    assert not th.allclose(joint.q_values, alone.q_values)  # x alone has other batch statistics
-
-
 def test_multi_input_policy_uses_combined_extractor() -> None:
     obs_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,)), "b": spaces.Box(-1, 1, (3,))})
-    policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], layer_norm=True)
+    policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], batch_norm=True)
     obs = {"a": th.zeros(4, 2), "b": th.ones(4, 3)}
     with th.no_grad():
         assert policy.naf_net(obs).shape == (4, 2)
     assert type(policy.naf_net.features_extractor).__name__ == "CombinedExtractor"
-    assert policy.layer_norm and any(isinstance(m, th.nn.LayerNorm) for m in policy.naf_net.modules())
+    assert policy.batch_norm and any(isinstance(m, th.nn.BatchNorm1d) for m in policy.naf_net.modules())
 
 
 def test_policy_rejects_bad_arguments() -> None:
-    obs_space = spaces.Box(-1, 1, (3,))
+    obs_space, action_space = spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,))
     with pytest.raises(TypeError, match="Box action space"):
         NAFPolicy(obs_space, spaces.Discrete(3), ConstantSchedule(1e-3))  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="net_arch"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[16, -1])
-    with pytest.raises(ValueError, match="max_log_diag"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), max_log_diag=0.0)
-    for name in ("layer_norm", "share_trunk"):
-        with pytest.raises(TypeError, match=f"`{name}` must be a bool"):
-            NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), **{name: "yes"})  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm="yes")
-    with pytest.raises(TypeError, match="`batch_norm` must be a bool or 'renorm'"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), batch_norm=1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"net_arch\[1\] must be an integer >= 1"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), net_arch=[16, -1])
+    with pytest.raises(TypeError, match="net_arch"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), net_arch=(16,))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="max_log_diag must be in"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), max_log_diag=0.0)
+    with pytest.raises(TypeError, match="max_log_diag must be a number"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), max_log_diag="5")  # type: ignore[arg-type]
+    for name in ("batch_norm", "share_trunk"):
+        for bad in ("yes", 1, None):
+            with pytest.raises(TypeError, match=f"{name} must be a bool"):
+                NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), **{name: bad})  # type: ignore[arg-type]
     policy = make_policy(3, 2)
-    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
+    with pytest.raises(TypeError, match="batch_norm must be a bool"):
         NAFNetwork(**policy._update_features_extractor({**policy.net_args, "batch_norm": "Renorm"}))
-    with pytest.raises(ValueError, match="`mu_squash` must be one of"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash="sigmoid")
-    with pytest.raises(TypeError, match="`mu_squash` must be a string"):
-        NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash=None)  # type: ignore[arg-type]
-    assert (
-        type(NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), mu_squash=np.str_("clip")).mu_squash) is str
-    )
-    for bad in (0, 1.5, True):
-        with pytest.raises(ValueError, match="n_critics"):
-            NAFPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="n_critics must be an integer >= 1"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), n_critics=0)
+    for bad in (1.5, True):
+        with pytest.raises(TypeError, match="n_critics must be an integer"):
+            NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), n_critics=bad)  # type: ignore[arg-type]
+
+
+def test_removed_options_are_refused_naming_them() -> None:
+    obs_space, action_space = spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,))
+    with pytest.raises(TypeError, match=r"batch_norm='renorm' was removed in 0\.1\.0; see docs/changelog\.md"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), batch_norm="renorm")  # type: ignore[arg-type]
+    for name in ("mu_squash", "layer_norm"):
+        with pytest.raises(TypeError, match=name):
+            NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), **{name: True})  # type: ignore[arg-type]
+    # What a pre-0.1.0 file holds: the neutral values go, any other value is named
+    kept = {"net_arch": [8], "batch_norm": True}
+    neutral = {"mu_squash": "tanh", "layer_norm": False, "use_target_network": True, "mu_regularization": 0.0}
+    assert drop_removed_options({**kept, **neutral, "mu_regularization_threshold": 0.0}) == kept
+    for name, value in [("mu_squash", "clip"), ("layer_norm", True), ("use_target_network", False)]:
+        with pytest.raises(TypeError, match=f"{name}={value!r} was removed"):
+            drop_removed_options({**kept, name: value})
+    for value in (1e-3, 0):  # 0 (an int) is not the 0.0 NAF stored, so it was set by hand: refused too
+        with pytest.raises(TypeError, match="mu_regularization="):
+            drop_removed_options({"mu_regularization": value})
+
+
+def test_policy_saved_before_the_removal_still_loads(tmp_path) -> None:
+    policy = make_policy(3, 2, batch_norm=True)
+    policy.save(str(tmp_path / "policy.pth"))
+    saved = th.load(tmp_path / "policy.pth", weights_only=False)
+    obs = th.randn(4, 3)
+    with th.no_grad():
+        expected = policy.naf_net(obs)
+    # Policies saved by 0.0.x carry mu_squash and layer_norm in their constructor arguments
+    saved["data"].update(mu_squash="tanh", layer_norm=False)
+    th.save(saved, tmp_path / "old.pth")
+    loaded = NAFPolicy.load(str(tmp_path / "old.pth"))
+    loaded.set_training_mode(False)
+    with th.no_grad():
+        th.testing.assert_close(loaded.naf_net(obs), expected)
+    saved["data"].update(mu_squash="clip")
+    th.save(saved, tmp_path / "clip.pth")
+    with pytest.raises(TypeError, match="mu_squash='clip' was removed"):
+        NAFPolicy.load(str(tmp_path / "clip.pth"))
 
 
 def test_twin_networks_are_independent_and_one_network_keeps_its_state_dict_keys() -> None:

@@ -20,7 +20,6 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.td3.policies import TD3Policy
 
-from sb3_skilltree.common.torch_layers import BatchRenorm1d
 from sb3_skilltree.naf import NAF, MlpPolicy, MultiInputPolicy
 
 
@@ -90,16 +89,8 @@ class NaNRewardWrapper(gym.Wrapper):
         {"exploration_noise": "P", "exploration_noise_scale": 0.0},
         {"loss_type": "huber"},
         {"loss_type": "mse", "max_grad_norm": 1.0},
-        {"mu_regularization": 1e-3},
-        {"mu_regularization": 1e-3, "policy_kwargs": dict(net_arch=[16], n_critics=2)},
-        {"mu_regularization": 1.0, "mu_regularization_threshold": 0.96},
-        {"use_target_network": False},
-        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm=True)},
-        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], batch_norm="renorm")},
-        {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm="renorm")},
-        {"mu_regularization": 1.0, "mu_regularization_threshold": 0.9, "policy_kwargs": dict(net_arch=[16], mu_squash="clip")},
-        {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], mu_squash="clip", n_critics=2, batch_norm=True)},
-        {"use_target_network": False, "policy_kwargs": dict(net_arch=[16], mu_squash="clip", share_trunk=False)},
+        {"exploration_noise": "P", "policy_kwargs": dict(net_arch=[16], n_critics=2, batch_norm=True)},
+        {"gradient_steps": 2, "policy_kwargs": dict(net_arch=[16], n_critics=2, share_trunk=False)},
         {"learning_rate": LinearSchedule(1e-3, 1e-5, 1.0)},
         {"learning_rate": lambda progress: 1e-3 * progress},
         {"train_freq": (1, "episode"), "gradient_steps": -1},
@@ -123,21 +114,16 @@ def test_run_options(kwargs: dict) -> None:
 
 
 @pytest.mark.parametrize("share_trunk", [True, False])
-@pytest.mark.parametrize("batch_norm", [True, False, "renorm"])
-@pytest.mark.parametrize("layer_norm", [True, False])
-def test_run_network_variants(share_trunk: bool, batch_norm: bool | str, layer_norm: bool) -> None:
-    policy_kwargs = dict(net_arch=[16, 16], share_trunk=share_trunk, batch_norm=batch_norm, layer_norm=layer_norm)
+@pytest.mark.parametrize("batch_norm", [True, False])
+def test_run_network_variants(share_trunk: bool, batch_norm: bool) -> None:
+    policy_kwargs = dict(net_arch=[16, 16], share_trunk=share_trunk, batch_norm=batch_norm)
     model = NAF(MlpPolicy, "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs})
     model.learn(total_timesteps=300)
-    norm_class = BatchRenorm1d if batch_norm == "renorm" else th.nn.BatchNorm1d
-    n_bn = sum(isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)) for m in model.naf_net.modules())
-    assert all(isinstance(m, norm_class) for m in model.naf_net.modules() if isinstance(m, (th.nn.BatchNorm1d, BatchRenorm1d)))
-    n_ln = sum(isinstance(m, th.nn.LayerNorm) for m in model.naf_net.modules())
+    n_bn = sum(isinstance(m, th.nn.BatchNorm1d) for m in model.naf_net.modules())
     n_mlps = 1 if share_trunk else 3
-    # batch norm on the input, and on both hidden layers unless layer norm takes their place
-    assert n_bn == n_mlps * bool(batch_norm) * (1 if layer_norm else 3)
-    assert n_ln == n_mlps * layer_norm * 2
-    assert len(model.batch_norm_stats) == len(model.batch_norm_stats_target) == (2 * n_bn if batch_norm else 0)
+    # batch norm on the input and on both hidden layers
+    assert n_bn == n_mlps * batch_norm * 3
+    assert len(model.batch_norm_stats) == len(model.batch_norm_stats_target) == 2 * n_bn
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
@@ -154,11 +140,9 @@ def test_run_vec_normalize() -> None:
     NAF("MlpPolicy", env, **FAST).learn(total_timesteps=200)
 
 
-@pytest.mark.parametrize("exploration_noise, use_target_network", [(None, True), ("P", True), (None, False)])
-def test_run_dict_observations(exploration_noise: str | None, use_target_network: bool) -> None:
-    model = NAF(
-        "MultiInputPolicy", DictPointEnv(), exploration_noise=exploration_noise, use_target_network=use_target_network, **FAST
-    )
+@pytest.mark.parametrize("exploration_noise", [None, "P"])
+def test_run_dict_observations(exploration_noise: str | None) -> None:
+    model = NAF("MultiInputPolicy", DictPointEnv(), exploration_noise=exploration_noise, **FAST)
     model.learn(total_timesteps=200)
     assert isinstance(model.policy, MultiInputPolicy)
     obs, _ = DictPointEnv().reset(seed=0)
@@ -222,80 +206,17 @@ def test_logged_train_keys(tmp_path: Path) -> None:
     assert 0.0 <= float(last[header.index("train/mu_saturated")]) <= 1.0
 
 
-def _saturated_model(mu_regularization: float, threshold: float = 0.0, pre_tanh: float = 8.0) -> NAF:
-    """A model whose mu(x) sits at the same pre-tanh output (~8: deep in tanh's tail) for every state."""
-    model = NAF("MlpPolicy", "Pendulum-v1", learning_rate=1e-2, **FAST)
+def test_mu_saturated_reports_a_greedy_action_at_the_bounds(tmp_path: Path) -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", **FAST)
     model.learn(total_timesteps=200)
-    # The penalty is set after the warm-up, so that models with different penalties share the same weights here
-    model.mu_regularization, model.mu_regularization_threshold = mu_regularization, threshold
     with th.no_grad():
         model.naf_net.mu_net.weight.zero_()
-        model.naf_net.mu_net.bias.fill_(pre_tanh)
-    return model
-
-
-def _mean_pre_tanh(model: NAF) -> float:
-    obs = th.as_tensor(model.replay_buffer.observations[: model.replay_buffer.pos, 0])  # type: ignore[union-attr]
-    actions = th.zeros(len(obs), 1)
-    with th.no_grad():
-        return float(model.naf_net.evaluate(obs, actions).mu_raw.abs().mean())
-
-
-@pytest.mark.parametrize("threshold", [0.0, 0.96])
-def test_mu_regularization_pulls_mu_out_of_the_tanh_tail(tmp_path: Path, threshold: float) -> None:
-    # Without the penalty the regression leaves a saturated mu where it is (tanh's slope is ~4e-7 at 8); with it
-    # (on every output, or only beyond atanh(0.96) = 1.95), the pre-tanh output shrinks. train/mu_saturated reports
-    # the saturation.
-    plain, penalised = _saturated_model(0.0), _saturated_model(1.0, threshold)
-    penalised.set_logger(configure(str(tmp_path), ["csv"]))
-    start = _mean_pre_tanh(plain)
-    assert start == pytest.approx(8.0) and _mean_pre_tanh(penalised) == pytest.approx(8.0)
-    plain.train(gradient_steps=50, batch_size=32)
-    penalised.train(gradient_steps=1, batch_size=32)
-    penalised.logger.dump(0)
+        model.naf_net.mu_net.bias.fill_(8.0)  # mu(x) = tanh(8) for every state: deep in tanh's tail
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.train(gradient_steps=1, batch_size=32)
+    model.logger.dump(0)
     lines = (tmp_path / "progress.csv").read_text().splitlines()
     assert float(lines[-1].split(",")[lines[0].split(",").index("train/mu_saturated")]) == 1.0
-    penalised.train(gradient_steps=49, batch_size=32)
-    assert _mean_pre_tanh(plain) > 7.5
-    assert _mean_pre_tanh(penalised) < 4.0
-
-
-def test_mu_regularization_threshold_leaves_mu_inside_it_alone() -> None:
-    # A pre-tanh output of 0.5 is inside atanh(0.96) = 1.95: the tail-only penalty adds nothing, so the updates are
-    # exactly those without a penalty; plain L2 (threshold 0) changes them. The three models are built and warmed up
-    # alike (seed 0), and reseeding before each train() makes them draw the same minibatches.
-    plain, tail_only, l2 = (
-        _saturated_model(0.0, pre_tanh=0.5),
-        _saturated_model(1.0, 0.96, 0.5),
-        _saturated_model(1.0, 0.0, 0.5),
-    )
-    for model in (plain, tail_only, l2):
-        np.random.seed(0)
-        model.train(gradient_steps=5, batch_size=32)
-    pairs = list(zip(plain.policy.parameters(), tail_only.policy.parameters(), l2.policy.parameters(), strict=True))
-    assert all(th.equal(a, b) for a, b, _ in pairs)
-    assert not all(th.equal(a, c) for a, _, c in pairs)
-
-
-def test_mu_regularization_with_clip_starts_at_the_threshold_itself() -> None:
-    # With a linear mu head (mu_squash="clip") the tail penalty acts on |m(x)| beyond t, not beyond atanh(t): at
-    # m = 0.8 the penalty with t = 0.7 changes the updates (atanh(0.7) = 0.87 would leave them alone), with t = 0.95
-    # it does not
-    models = []
-    for threshold in (None, 0.7, 0.95):
-        model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": dict(net_arch=[16], mu_squash="clip")})
-        model.learn(total_timesteps=200)
-        if threshold is not None:
-            model.mu_regularization, model.mu_regularization_threshold = 1.0, threshold
-        with th.no_grad():
-            model.naf_net.mu_net.weight.zero_()
-            model.naf_net.mu_net.bias.fill_(0.8)
-        np.random.seed(0)
-        model.train(gradient_steps=5, batch_size=32)
-        models.append(model)
-    plain, beyond, inside = (list(model.policy.parameters()) for model in models)
-    assert all(th.equal(a, c) for a, c in zip(plain, inside, strict=True))
-    assert not all(th.equal(a, b) for a, b in zip(plain, beyond, strict=True))
 
 
 def test_predict_deterministic_is_greedy_mu() -> None:
@@ -340,17 +261,13 @@ def test_unbounded_action_space_is_rejected() -> None:
         ({"exploration_noise": "Q"}, "exploration_noise"),
         ({"loss_type": "l1"}, "loss_type"),
         ({"max_grad_norm": 0.0}, "max_grad_norm"),
-        ({"mu_regularization": -1e-3}, "mu_regularization"),
-        ({"mu_regularization": math.nan}, "mu_regularization"),
-        ({"mu_regularization": math.inf}, "mu_regularization"),
-        ({"mu_regularization_threshold": 1.0}, "mu_regularization_threshold"),
-        ({"mu_regularization_threshold": -0.1}, "mu_regularization_threshold"),
-        ({"mu_regularization_threshold": math.nan}, "mu_regularization_threshold"),
+        ({"max_grad_norm": math.nan}, "max_grad_norm"),
+        ({"gamma": math.nan}, "gamma"),
         ({"learning_rate": -1e-3}, "learning_rate"),
     ],
 )
 def test_invalid_hyperparameters_raise_value_error(kwargs: dict, name: str) -> None:
-    with pytest.raises(ValueError, match=f"`{name}` must be"):
+    with pytest.raises(ValueError, match=f"^{name}( \\(.*\\))? must be"):
         NAF("MlpPolicy", "Pendulum-v1", **kwargs)
 
 
@@ -364,14 +281,12 @@ def test_integral_floats_are_accepted_as_ints() -> None:
 def test_wrong_types_raise_type_error() -> None:
     with pytest.raises(TypeError, match="batch_size"):
         NAF("MlpPolicy", "Pendulum-v1", batch_size=32.5)  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="learning_rate"):
+    with pytest.raises(TypeError, match=r"learning_rate \(a number or a schedule\) must be a number"):
         NAF("MlpPolicy", "Pendulum-v1", learning_rate="3e-4")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="mu_regularization"):
-        NAF("MlpPolicy", "Pendulum-v1", mu_regularization="1e-3")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="mu_regularization_threshold"):
-        NAF("MlpPolicy", "Pendulum-v1", mu_regularization_threshold="0.96")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="use_target_network"):
-        NAF("MlpPolicy", "Pendulum-v1", use_target_network="no")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="tau must be a number"):
+        NAF("MlpPolicy", "Pendulum-v1", tau="0.005")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="gradient_steps must be an integer"):
+        NAF("MlpPolicy", "Pendulum-v1", gradient_steps=True)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="NAFPolicy"):
         NAF(TD3Policy, "Pendulum-v1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="Unknown NAF policy"):
@@ -492,75 +407,28 @@ def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polya
             assert th.allclose(new, old + 0.5 * (online - old), atol=1e-6)
 
 
-def test_without_target_network_the_target_comes_from_the_online_networks_joint_pass() -> None:
-    policy_kwargs = dict(net_arch=[16], n_critics=2, batch_norm=True)
-    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs, "use_target_network": False})
-    model.learn(total_timesteps=150)
-    # Target networks far off: they must not enter the Bellman target
-    with th.no_grad():
-        for target in model.policy.target_nets():
-            target.value_net.bias.add_(100.0)
-    targets = _record_bellman_targets(model)
-    batch = _fix_minibatch(model)
-    # V(x') of each online network in training mode, with x and x' normalised together (one batch of 64)
-    joint = th.cat((batch.observations, batch.next_observations))
-    expected_next = []
-    with th.no_grad():
-        for net in model.policy.online_nets():
-            net.set_training_mode(True)
-            expected_next.append(net.value(joint)[32:])
-            # Not the same as x' alone: the batch statistics differ
-            assert not th.allclose(expected_next[-1], net.value(batch.next_observations))
-    expected = batch.rewards + (1 - batch.dones) * model.gamma * th.minimum(*expected_next)
-    model.train(gradient_steps=1, batch_size=32)
-    assert len(targets) == 2
-    th.testing.assert_close(targets[0], expected)
-    assert th.equal(targets[0], targets[1])
+def test_bad_batch_norm_is_a_clear_error_from_the_constructor() -> None:
+    for bad in ("batch_renorm", 1, None):
+        with pytest.raises(TypeError, match="batch_norm must be a bool"):
+            NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(batch_norm=bad))
 
 
-def test_bad_mu_squash_or_batch_norm_is_a_clear_error_from_the_constructor() -> None:
-    with pytest.raises(ValueError, match="`mu_squash` must be one of"):
-        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash="sigmoid"))
-    with pytest.raises(TypeError, match="`mu_squash` must be a string"):
-        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(mu_squash=1))
-    with pytest.raises(ValueError, match="`batch_norm` must be one of"):
-        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(batch_norm="batch_renorm"))
-    with pytest.raises(TypeError, match="`batch_norm` must be a bool or 'renorm'"):
-        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(batch_norm=1))
+@pytest.mark.parametrize(
+    "policy_kwargs, name",
+    [
+        (dict(layer_norm=True), "layer_norm"),
+        (dict(layer_norm=False), "layer_norm"),
+        (dict(mu_squash="clip"), "mu_squash"),
+        (dict(mu_squash="tanh"), "mu_squash"),
+        (dict(batch_norm="renorm"), "batch_norm"),
+    ],
+)
+def test_removed_policy_kwargs_are_refused_naming_them(policy_kwargs: dict, name: str) -> None:
+    with pytest.raises(TypeError, match=rf"{name}=.* was removed in 0\.1\.0; see docs/changelog\.md"):
+        NAF("MlpPolicy", "Pendulum-v1", policy_kwargs=policy_kwargs)
 
 
-def test_clip_mode_without_target_network_regresses_on_the_joint_passs_greedy_value() -> None:
-    policy_kwargs = dict(net_arch=[16], batch_norm=True, mu_squash="clip")
-    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs, "use_target_network": False})
-    model.learn(total_timesteps=150)
-    with th.no_grad():
-        model.naf_net.mu_net.bias.fill_(3.0)
-    targets = _record_bellman_targets(model)
-    batch = _fix_minibatch(model)
-    net = model.naf_net
-    with th.no_grad():
-        net.set_training_mode(True)
-        stacked = th.cat((batch.observations, batch.next_observations))
-        next_greedy = net.greedy_value(stacked)[32:]
-        assert th.all(next_greedy < net.value(stacked)[32:])
-    expected = batch.rewards + (1 - batch.dones) * model.gamma * next_greedy
-    model.train(gradient_steps=1, batch_size=32)
-    th.testing.assert_close(targets[0], expected)
-
-
-def test_clip_mode_target_is_the_target_networks_value_of_the_clipped_action() -> None:
-    policy_kwargs = dict(net_arch=[16], mu_squash="clip")
-    model = NAF("MlpPolicy", "Pendulum-v1", **{**FAST, "policy_kwargs": policy_kwargs})
-    model.learn(total_timesteps=150)
-    with th.no_grad():
-        model.naf_net_target.mu_net.bias.fill_(3.0)  # m'(x') beyond the bound, so Q'(x', clip(m')) < V'(x')
-    targets = _record_bellman_targets(model)
-    batch = _fix_minibatch(model)
-    target_net = model.naf_net_target
-    with th.no_grad():
-        mu = target_net(batch.next_observations)
-        clipped_q = target_net.evaluate(batch.next_observations, mu).q_values
-        assert th.all(clipped_q < target_net.value(batch.next_observations))
-    expected = batch.rewards + (1 - batch.dones) * model.gamma * clipped_q
-    model.train(gradient_steps=1, batch_size=32)
-    th.testing.assert_close(targets[0], expected)
+@pytest.mark.parametrize("name, value", [("use_target_network", False), ("mu_regularization", 1e-3)])
+def test_removed_arguments_are_unknown_to_the_constructor(name: str, value: object) -> None:
+    with pytest.raises(TypeError, match=name):
+        NAF("MlpPolicy", "Pendulum-v1", **{name: value})  # type: ignore[arg-type]

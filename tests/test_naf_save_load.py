@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 from stable_baselines3.common.utils import get_device
 
 from sb3_skilltree.naf import NAF
@@ -21,13 +22,7 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
     pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
-    pytest.param(dict(net_arch=[16], batch_norm="renorm"), {"use_target_network": False}, id="renorm-joint"),
-    pytest.param(
-        dict(net_arch=[16, 16], batch_norm=True, layer_norm=True), {"use_target_network": False}, id="layernorm-joint"
-    ),
-    pytest.param(
-        dict(net_arch=[16], mu_squash="clip"), {"mu_regularization": 1.0, "mu_regularization_threshold": 0.9}, id="clip"
-    ),
+    pytest.param(dict(net_arch=[16]), {"n_steps": 3, "gradient_steps": 2, "max_grad_norm": 1.0}, id="nstep-clipped"),
 ]
 
 
@@ -71,9 +66,8 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
         th.testing.assert_close(loaded.policy.state_dict()[key], value)
     assert loaded.exploration_noise == kwargs.get("exploration_noise")
     assert loaded.loss_type == kwargs.get("loss_type", "mse")
-    assert loaded.use_target_network == kwargs.get("use_target_network", True)
     assert loaded.policy.share_trunk == policy_kwargs.get("share_trunk", True)
-    assert loaded.naf_net.mu_squash == loaded.naf_net_target.mu_squash == policy_kwargs.get("mu_squash", "tanh")
+    assert loaded.policy.batch_norm == loaded.naf_net_target.batch_norm == policy_kwargs.get("batch_norm", False)
     # the aliases and the Polyak parameter lists point at the loaded networks
     assert loaded.naf_net is loaded.policy.naf_net
     assert loaded._target_params[0] is next(loaded.naf_net_target.parameters())
@@ -95,9 +89,8 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
     )
 
 
-@pytest.mark.parametrize("batch_norm", [True, "renorm"])
-def test_target_network_and_batch_norm_stats_survive_save_load(tmp_path: pathlib.Path, batch_norm: bool | str) -> None:
-    model = make_model(dict(net_arch=[16], batch_norm=batch_norm), {})
+def test_target_network_and_batch_norm_stats_survive_save_load(tmp_path: pathlib.Path) -> None:
+    model = make_model(dict(net_arch=[16], batch_norm=True), {})
     target_state = deepcopy(model.naf_net_target.state_dict())
     assert any("running_mean" in k for k in target_state) and any("running_var" in k for k in target_state)
     model.save(tmp_path / "naf_bn")
@@ -153,8 +146,7 @@ def test_policy_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: d
     assert isinstance(policy, NAFPolicy)
     np.testing.assert_allclose(actions, policy.predict(obs, deterministic=True)[0], atol=1e-6)
     assert policy.batch_norm == policy_kwargs.get("batch_norm", False)
-    assert policy.layer_norm == policy_kwargs.get("layer_norm", False)
-    assert policy.mu_squash == policy.naf_net.mu_squash == policy_kwargs.get("mu_squash", "tanh")
+    assert policy.n_critics == policy_kwargs.get("n_critics", 1) == len(policy.online_nets())
     for key, value in model.policy.state_dict().items():
         th.testing.assert_close(policy.state_dict()[key], value)
 
@@ -163,7 +155,7 @@ def test_multi_input_policy_save_load(tmp_path: pathlib.Path) -> None:
     from stable_baselines3.common.envs import SimpleMultiObsEnv
 
     env = SimpleMultiObsEnv(random_start=False, discrete_actions=False)
-    policy_kwargs = dict(net_arch=[8], mu_squash="clip")
+    policy_kwargs = dict(net_arch=[8], share_trunk=False)
     model = NAF("MultiInputPolicy", env, learning_starts=10, batch_size=4, buffer_size=100, policy_kwargs=policy_kwargs)
     model.learn(total_timesteps=20)
     obs = env.reset()[0]
@@ -173,4 +165,50 @@ def test_multi_input_policy_save_load(tmp_path: pathlib.Path) -> None:
     model.policy.save(tmp_path / "policy_dict.pth")
     policy = MultiInputPolicy.load(tmp_path / "policy_dict.pth")
     np.testing.assert_allclose(action, policy.predict(obs, deterministic=True)[0], atol=1e-6)
-    assert policy.mu_squash == "clip"
+    assert not policy.share_trunk
+
+
+def _save_as_before_the_removal(model: NAF, path: pathlib.Path, policy_kwargs: dict, attributes: dict) -> None:
+    """Save ``model`` as a file from before 0.1.0 would hold it: removed options in its policy kwargs and attributes."""
+    model.save(path)
+    data, params, pytorch_variables = load_from_zip_file(path)
+    assert data is not None
+    data["policy_kwargs"] = {**data["policy_kwargs"], **policy_kwargs}
+    data.update(attributes)
+    save_to_zip_file(path, data=data, params=params, pytorch_variables=pytorch_variables)
+
+
+OLD_DEFAULTS = {"use_target_network": True, "mu_regularization": 0.0, "mu_regularization_threshold": 0.0}
+
+
+def test_file_saved_before_the_removal_with_neutral_values_still_loads(tmp_path: pathlib.Path) -> None:
+    model = make_model(dict(net_arch=[16], batch_norm=True), {}, steps=150)
+    obs = observations()
+    actions, _ = model.predict(obs, deterministic=True)
+    _save_as_before_the_removal(model, tmp_path / "old.zip", {"mu_squash": "tanh", "layer_norm": False}, OLD_DEFAULTS)
+    loaded = NAF.load(tmp_path / "old.zip", env=gym.make("Pendulum-v1"))
+    np.testing.assert_allclose(actions, loaded.predict(obs, deterministic=True)[0], atol=1e-6)
+    assert loaded.policy_kwargs == {"net_arch": [16], "batch_norm": True}
+    assert not any(hasattr(loaded, name) for name in OLD_DEFAULTS)
+    loaded.learn(total_timesteps=50, reset_num_timesteps=False)
+
+
+@pytest.mark.parametrize(
+    "policy_kwargs, attributes, name",
+    [
+        ({"mu_squash": "clip"}, OLD_DEFAULTS, "mu_squash"),
+        ({"layer_norm": True}, OLD_DEFAULTS, "layer_norm"),
+        ({"batch_norm": "renorm"}, OLD_DEFAULTS, "batch_norm"),
+        ({}, {**OLD_DEFAULTS, "use_target_network": False}, "use_target_network"),
+        ({}, {**OLD_DEFAULTS, "mu_regularization": 1e-3}, "mu_regularization"),
+        ({}, {**OLD_DEFAULTS, "mu_regularization_threshold": 0.96}, "mu_regularization_threshold"),
+    ],
+)
+def test_file_saved_with_a_removed_option_fails_to_load_naming_it(
+    tmp_path: pathlib.Path, policy_kwargs: dict, attributes: dict, name: str
+) -> None:
+    model = make_model(dict(net_arch=[16]), {}, steps=120)
+    _save_as_before_the_removal(model, tmp_path / "old.zip", policy_kwargs, attributes)
+    for env in (None, gym.make("Pendulum-v1")):
+        with pytest.raises(TypeError, match=rf"{name}=.* was removed in 0\.1\.0; see docs/changelog\.md"):
+            NAF.load(tmp_path / "old.zip", env=env)

@@ -1,7 +1,6 @@
 """Normalized Advantage Functions (NAF) as a Stable-Baselines3 off-policy algorithm."""
 
 import functools
-import math
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -16,13 +15,23 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from torch.nn import functional as F
 
-from sb3_skilltree.naf.policies import MlpPolicy, MultiInputPolicy, NAFNetwork, NAFPolicy
+from sb3_skilltree.common.checks import check_choice, check_int, check_number
+from sb3_skilltree.naf.policies import (
+    REMOVED_OPTIONS,
+    MlpPolicy,
+    MultiInputPolicy,
+    NAFNetwork,
+    NAFPolicy,
+    drop_removed_options,
+    removed_option_error,
+)
 
 SelfNAF = TypeVar("SelfNAF", bound="NAF")
 
 EXPLORATION_NOISES = (None, "P")
 LOSS_TYPES = ("mse", "huber")
-INT_ARGUMENTS = ("buffer_size", "batch_size", "learning_starts", "gradient_steps", "n_steps")
+#: The integer arguments and their smallest values (``gradient_steps=-1``: as many as env steps collected)
+INT_ARGUMENTS = {"buffer_size": 1, "batch_size": 1, "learning_starts": 0, "gradient_steps": -1, "n_steps": 1}
 #: |mu| above this counts as saturated in ``train/mu_saturated`` (tanh's slope there is below 0.02)
 MU_SATURATION = 0.99
 
@@ -44,52 +53,32 @@ def _check_action_space(action_space: spaces.Space) -> None:
         )
 
 
-def _check_hyperparameters(**kwargs: Any) -> None:
+def _check_hyperparameters(**kwargs: Any) -> dict[str, Any]:
     """
-    Validate the constructor arguments, naming the argument and its allowed range on failure.
+    Validate the constructor arguments with ``sb3_skilltree.common.checks``, naming the argument on failure.
 
     :param kwargs: The arguments to check, by name
+    :return: The integer arguments as Python ``int`` (an integral float such as ``!!float 1e6`` from a zoo file
+        is accepted)
     :raises ValueError: on a value out of range
     :raises TypeError: on a value of the wrong type
     """
-    for name in INT_ARGUMENTS:
+    ints = {}
+    for name, low in INT_ARGUMENTS.items():
         value = kwargs[name]
-        integral_float = isinstance(value, float) and value.is_integer()  # e.g. ``!!float 1e6`` from a zoo file
-        if isinstance(value, bool) or not (isinstance(value, int | np.integer) or integral_float):
-            raise TypeError(f"`{name}` must be an int, got {value!r}")
-    checks = [
-        ("tau", 0.0 < kwargs["tau"] <= 1.0, "in (0, 1]"),
-        ("gamma", 0.0 <= kwargs["gamma"] <= 1.0, "in [0, 1]"),
-        ("buffer_size", kwargs["buffer_size"] > 0, "> 0"),
-        ("batch_size", kwargs["batch_size"] > 0, "> 0"),
-        ("learning_starts", kwargs["learning_starts"] >= 0, ">= 0"),
-        ("gradient_steps", kwargs["gradient_steps"] >= -1, ">= -1 (-1: as many as env steps collected)"),
-        ("n_steps", kwargs["n_steps"] >= 1, ">= 1"),
-        ("exploration_noise", kwargs["exploration_noise"] in EXPLORATION_NOISES, f"one of {EXPLORATION_NOISES}"),
-        (
-            "exploration_noise_scale",
-            math.isfinite(kwargs["exploration_noise_scale"]) and kwargs["exploration_noise_scale"] >= 0,
-            ">= 0 and finite",
-        ),
-        ("loss_type", kwargs["loss_type"] in LOSS_TYPES, f"one of {LOSS_TYPES}"),
-        ("max_grad_norm", kwargs["max_grad_norm"] is None or kwargs["max_grad_norm"] > 0, "None or > 0"),
-    ]
-    for name in ("mu_regularization", "mu_regularization_threshold"):
-        if isinstance(kwargs[name], bool) or not isinstance(kwargs[name], int | float):
-            raise TypeError(f"`{name}` must be a float, got {kwargs[name]!r}")
-    if not isinstance(kwargs["use_target_network"], bool):
-        raise TypeError(f"`use_target_network` must be a bool, got {kwargs['use_target_network']!r}")
-    mu_regularization = kwargs["mu_regularization"]
-    checks.append(("mu_regularization", math.isfinite(mu_regularization) and mu_regularization >= 0, ">= 0 and finite"))
-    checks.append(("mu_regularization_threshold", 0.0 <= kwargs["mu_regularization_threshold"] < 1.0, "in [0, 1)"))
-    learning_rate = kwargs["learning_rate"]
-    if not callable(learning_rate):
-        if isinstance(learning_rate, bool) or not isinstance(learning_rate, int | float):
-            raise TypeError(f"`learning_rate` must be a float or a schedule (callable), got {learning_rate!r}")
-        checks.append(("learning_rate", learning_rate > 0, "> 0 (or a schedule)"))
-    for name, ok, allowed in checks:
-        if not ok:
-            raise ValueError(f"`{name}` must be {allowed}, got {kwargs[name]!r}")
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        ints[name] = check_int(name, value, low)
+    check_number("tau", kwargs["tau"], 0.0, 1.0, low_open=True, high_open=False)
+    check_number("gamma", kwargs["gamma"], 0.0, 1.0, high_open=False)
+    check_choice("exploration_noise", kwargs["exploration_noise"], EXPLORATION_NOISES)
+    check_number("exploration_noise_scale", kwargs["exploration_noise_scale"], 0.0)
+    check_choice("loss_type", kwargs["loss_type"], LOSS_TYPES)
+    if kwargs["max_grad_norm"] is not None:
+        check_number("max_grad_norm (None or a number)", kwargs["max_grad_norm"], 0.0, low_open=True)
+    if not callable(kwargs["learning_rate"]):
+        check_number("learning_rate (a number or a schedule)", kwargs["learning_rate"], 0.0, low_open=True)
+    return ints
 
 
 class NAF(OffPolicyAlgorithm):
@@ -97,8 +86,7 @@ class NAF(OffPolicyAlgorithm):
     Normalized Advantage Functions (NAF), continuous Q-learning with a quadratic advantage.
 
     Q(x, u) = V(x) - 1/2 (u - mu(x))^T P(x) (u - mu(x)) with P = L L^T, so the greedy action is mu(x)
-    in closed form and one network is trained by regression on y = r + gamma V'(x') (with the policy kwarg
-    ``mu_squash="clip"``: mu(x) = clip(m(x), -1, 1) for a linear m(x), and y = r + gamma Q'(x', mu'(x'))).
+    in closed form and one network is trained by regression on y = r + gamma V'(x').
 
     Paper: Gu, Lillicrap, Sutskever, Levine, "Continuous Deep Q-Learning with Model-based Acceleration",
     ICML 2016, https://arxiv.org/abs/1603.00748 (Algorithm 1, section 4).
@@ -129,25 +117,12 @@ class NAF(OffPolicyAlgorithm):
     :param exploration_noise_scale: The scale c of the NAF-P covariance (>= 0)
     :param loss_type: ``"mse"`` (the paper) or ``"huber"`` (smooth L1) regression loss on the Bellman target
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
-    :param mu_regularization: Weight of an L2 penalty on mu's pre-``tanh`` outputs m(x) (the linear head with
-        ``mu_squash="clip"``) added to the loss (0: none, as in the paper). It pulls mu(x) away from tanh's flat
-        tails, where the regression barely moves it (with ``clip``: keeps m(x) from drifting far outside the box).
-    :param mu_regularization_threshold: Where the penalty starts, as a magnitude of mu(x) in [0, 1): only the part of
-        a pre-``tanh`` output beyond ``atanh(threshold)`` is penalised, ``lambda * mean(relu(|m| - atanh(t))^2)``.
-        0 (the default) penalises every output (plain L2); e.g. 0.96 leaves mu free inside [-0.96, 0.96]. With
-        ``policy_kwargs=dict(mu_squash="clip")`` (a linear mu head) the penalty is ``lambda * mean(relu(|m| - t)^2)``.
-    :param use_target_network: Whether the Bellman target takes V'(x') from the target network (``True``, the paper;
-        Q'(x', clip(m'(x'))) with ``mu_squash="clip"``).
-        With ``False`` it takes V(x') (Q(x', mu(x')) with ``clip``) from the online network itself, detached,
-        computed in the same training-mode forward pass as Q(x, u) (x and x' stacked in one batch, so batch
-        normalisation sees both with the same statistics: CrossQ, Bhatt et al. 2024). The target network is still
-        Polyak-averaged, but the loss ignores it.
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
     :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``, ``share_trunk``,
-        ``batch_norm``, ``layer_norm``, ``max_log_diag``, ``mu_squash``, ``n_critics``, ``activation_fn``,
-        ``optimizer_kwargs``, ...)
+        ``batch_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...; see
+        ``NAFPolicy``)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
@@ -184,9 +159,6 @@ class NAF(OffPolicyAlgorithm):
         exploration_noise_scale: float = 0.1,
         loss_type: str = "mse",
         max_grad_norm: float | None = None,
-        mu_regularization: float = 0.0,
-        mu_regularization_threshold: float = 0.0,
-        use_target_network: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -195,7 +167,7 @@ class NAF(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        _check_hyperparameters(
+        ints = _check_hyperparameters(
             learning_rate=learning_rate,
             buffer_size=buffer_size,
             learning_starts=learning_starts,
@@ -208,12 +180,12 @@ class NAF(OffPolicyAlgorithm):
             exploration_noise_scale=exploration_noise_scale,
             loss_type=loss_type,
             max_grad_norm=max_grad_norm,
-            mu_regularization=mu_regularization,
-            mu_regularization_threshold=mu_regularization_threshold,
-            use_target_network=use_target_network,
         )
-        buffer_size, batch_size, learning_starts = int(buffer_size), int(batch_size), int(learning_starts)
-        gradient_steps, n_steps = int(gradient_steps), int(n_steps)
+        buffer_size, batch_size, learning_starts = ints["buffer_size"], ints["batch_size"], ints["learning_starts"]
+        gradient_steps, n_steps = ints["gradient_steps"], ints["n_steps"]
+        removed = sorted(REMOVED_OPTIONS.keys() & set(policy_kwargs or {}))
+        if policy_kwargs is not None and removed:
+            raise removed_option_error(removed[0], policy_kwargs[removed[0]])
         self._check_policy_class(policy)
         if env is not None:
             # Make the env here (instead of in BaseAlgorithm) to raise a clear error on an unsupported action space
@@ -251,9 +223,6 @@ class NAF(OffPolicyAlgorithm):
         self.exploration_noise_scale = float(exploration_noise_scale)
         self.loss_type = loss_type
         self.max_grad_norm = max_grad_norm
-        self.mu_regularization = float(mu_regularization)
-        self.mu_regularization_threshold = float(mu_regularization_threshold)
-        self.use_target_network = use_target_network
 
         if _init_setup_model:
             self._setup_model()
@@ -276,6 +245,11 @@ class NAF(OffPolicyAlgorithm):
 
     def _setup_model(self) -> None:
         self._check_policy_class(self.policy_class)
+        # A file saved before 0.1.0 holds the removed options: those at their neutral value are dropped (the model
+        # behaves as it did), any other is refused, naming it
+        self.policy_kwargs = drop_removed_options(self.policy_kwargs)
+        removed = {name: self.__dict__.pop(name) for name in REMOVED_OPTIONS if name in self.__dict__}
+        drop_removed_options(removed)
         super()._setup_model()
         self._create_aliases()
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
@@ -336,55 +310,42 @@ class NAF(OffPolicyAlgorithm):
         )
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """
+        Algorithm 1 of Gu et al. (the inner loop over I updates): regress Q(x, u) on y = r + gamma V'(x').
+
+        :param gradient_steps: Number of updates (the paper's I with ``train_freq=1``)
+        :param batch_size: Minibatch size N
+        """
         # Switch to train mode (this affects batch norm)
         self.policy.set_training_mode(True)
         # Update learning rate according to lr schedule
         self._update_learning_rate(self.policy.optimizer)
 
-        # Pre-tanh value where the optional mu penalty starts (0 for plain L2), fixed for the whole call
-        penalty_start = self.naf_net.raw_mu_bound(self.mu_regularization_threshold)
         # Per-step statistics stay on the device; they are read once after the loop (no sync per step)
         stats = []
         for step in range(gradient_steps):
-            # Sample a minibatch of m transitions from R (Algorithm 1)
+            # Sample a random minibatch of N transitions from R (Algorithm 1)
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
 
-            # Section 4: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T,
-            # for the network that acts and for every twin (n_critics > 1); without a target network each also gives
-            # V(x') from the same pass (CrossQ's joint batch: x and x' share the batch-norm statistics)
-            joint_next_obs = None if self.use_target_network else replay_data.next_observations
-            outputs = [
-                net.evaluate(replay_data.observations, replay_data.actions, joint_next_obs)
-                for net in self.policy.online_nets()
-            ]
+            # Eq. 2-3: Q(x, u) = A(x, u) + V(x), A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), P(x) = L(x) L(x)^T,
+            # for the network that acts and for every twin (n_critics > 1)
+            outputs = [net.evaluate(replay_data.observations, replay_data.actions) for net in self.policy.online_nets()]
             output = outputs[0]
 
             with th.no_grad():
-                # Target y_i = r_i + gamma * V'(x_{i+1} | theta^Q') (Algorithm 1): V of the target network only,
-                # as max_u Q'(x', u) = V'(x') since the advantage is <= 0 and equals 0 at u = mu'(x'); with
-                # mu_squash="clip" the value of the action taken, Q'(x', clip(m'(x'))) <= V'(x')
-                if self.use_target_network:
-                    next_values_per_net = [
-                        target.greedy_value(replay_data.next_observations) for target in self.policy.target_nets()
-                    ]
-                else:
-                    next_values_per_net = [net_output.next_values for net_output in outputs]  # type: ignore[misc]
+                # y_i = r_i + gamma V'(x_{i+1} | theta^Q') (Algorithm 1): max_u Q'(x', u) = V'(x'), as the advantage
+                # is <= 0 and 0 at u = mu'(x'), so only the target network's value head runs
+                next_values_per_net = [target.value(replay_data.next_observations) for target in self.policy.target_nets()]
                 # Clipped double-V (n_critics > 1): the smallest next value, against overestimation (TD3's fix)
                 next_values = functools.reduce(th.minimum, next_values_per_net)
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
-            # Loss 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version; every twin network
+            # L = 1/N sum_i (y_i - Q(x_i, u_i | theta^Q))^2 (Algorithm 1), or its Huber version; every twin network
             # regresses on the same target
             loss = self._regression_loss(output.q_values, target_q_values)
             for twin_output in outputs[1:]:
                 loss = loss + self._regression_loss(twin_output.q_values, target_q_values)
-            # Optional (not in the paper): lambda * mean(relu(|m| - atanh(t))^2) on the pre-tanh mu = m (plain L2 for
-            # t = 0), so mu(x) is not left in tanh's flat tails (relu(|m| - t) on the linear m with mu_squash="clip")
-            if self.mu_regularization > 0:
-                for net_output in outputs:
-                    overshoot = th.relu(net_output.mu_raw.abs() - penalty_start)
-                    loss = loss + self.mu_regularization * overshoot.square().mean()
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
             if not th.isfinite(loss):
@@ -411,7 +372,7 @@ class NAF(OffPolicyAlgorithm):
                         output.values.detach().mean(),
                         output.advantages.detach().mean(),
                         output.log_det.detach().mean(),
-                        (self.naf_net.squash_mu(output.mu_raw.detach()).abs() > MU_SATURATION).float().mean(),
+                        (output.mu.detach().abs() > MU_SATURATION).float().mean(),
                     )
                 )
             )

@@ -1,7 +1,6 @@
 """Networks for Normalized Advantage Functions (NAF, Gu et al. 2016, arXiv:1603.00748)."""
 
-import math
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
@@ -9,15 +8,63 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from stable_baselines3.common.utils import get_device
 from torch import nn
 
-from sb3_skilltree.common.torch_layers import build_mlp, check_batch_norm
+from sb3_skilltree.common.checks import check_int, check_number
+from sb3_skilltree.common.torch_layers import build_mlp
 
-#: How mu(x) is brought into the scaled action space [-1, 1] (``mu_squash``)
-MU_SQUASHES = ("tanh", "clip")
+SelfNAFPolicy = TypeVar("SelfNAFPolicy", bound="NAFPolicy")
 
 # Adam's fused kernel (one call for the whole step, ~10% faster NAF updates on CPU) exists on CPU from torch 2.4
 _FUSED_ADAM = tuple(int(part) for part in th.__version__.split(".")[:2]) >= (2, 4)
+
+#: Options removed in 0.1.0 (no shipped configuration used them; see docs/changelog.md), each with the value that
+#: behaves like the code that stays: a saved model or policy holding that value still loads, any other is refused.
+REMOVED_OPTIONS: dict[str, Any] = {
+    "mu_squash": "tanh",
+    "layer_norm": False,
+    "use_target_network": True,
+    "mu_regularization": 0.0,
+    "mu_regularization_threshold": 0.0,
+}
+
+
+def removed_option_error(name: str, value: Any) -> TypeError:
+    """
+    :param name: A removed option (a key of ``REMOVED_OPTIONS``, or ``batch_norm`` for ``"renorm"``)
+    :param value: The value it was given
+    :return: The error that names it
+    """
+    return TypeError(f"NAF option {name}={value!r} was removed in 0.1.0; see docs/changelog.md (Breaking Changes)")
+
+
+def drop_removed_options(options: dict[str, Any]) -> dict[str, Any]:
+    """
+    What a file saved before 0.1.0 holds, without the removed options that had their neutral value.
+
+    :param options: Saved constructor arguments (policy kwargs or the algorithm's saved attributes)
+    :return: A copy without the removed options
+    :raises TypeError: if a removed option has any other value, naming it
+    """
+    for name, neutral in REMOVED_OPTIONS.items():
+        if name in options and not (type(options[name]) is type(neutral) and options[name] == neutral):
+            raise removed_option_error(name, options[name])
+    return {key: value for key, value in options.items() if key not in REMOVED_OPTIONS}
+
+
+def check_flag(name: str, value: Any) -> bool:
+    """
+    :param name: The argument's name, for the message
+    :param value: The value to check
+    :return: It, if it is a bool
+    :raises TypeError: otherwise (naming the removal for ``batch_norm="renorm"``)
+    """
+    if name == "batch_norm" and value == "renorm":
+        raise removed_option_error(name, value)
+    if not isinstance(value, bool):
+        raise TypeError(f"{name} must be a bool, got {type(value).__name__} ({value!r})")
+    return value
 
 
 class NAFOutput(NamedTuple):
@@ -26,60 +73,26 @@ class NAFOutput(NamedTuple):
 
     :param q_values: Q(x, u) = V(x) + A(x, u), shape (batch, 1)
     :param values: V(x), shape (batch, 1)
-    :param advantages: A(x, u) = -1/2 (u - c)^T P(x) (u - c) with c = mu(x) = tanh(m(x)), or c = m(x) with
-        ``mu_squash="clip"``, shape (batch, 1)
+    :param advantages: A(x, u) = -1/2 (u - mu(x))^T P(x) (u - mu(x)), shape (batch, 1)
     :param log_det: log det P(x), shape (batch,)
-    :param mu_raw: The mu head's output before ``tanh`` or clipping, shape (batch, action_dim)
-    :param next_values: Q(x', mu(x')) from the same forward pass (V(x') with ``tanh``), shape (batch, 1), when next
-        observations were given
+    :param mu: The greedy action mu(x) = tanh(m(x)), shape (batch, action_dim)
     """
 
     q_values: th.Tensor
     values: th.Tensor
     advantages: th.Tensor
     log_det: th.Tensor
-    mu_raw: th.Tensor
-    next_values: th.Tensor | None = None
-
-
-def check_mu_squash(mu_squash: Any) -> str:
-    """
-    :param mu_squash: The ``mu_squash`` argument
-    :return: It, as a plain ``str``
-    :raises TypeError: if it is not a string
-    :raises ValueError: if it is not one of ``MU_SQUASHES``
-    """
-    if not isinstance(mu_squash, str):
-        raise TypeError(f"`mu_squash` must be a string, one of {MU_SQUASHES}, got {mu_squash!r}")
-    if mu_squash not in MU_SQUASHES:
-        raise ValueError(f"`mu_squash` must be one of {MU_SQUASHES}, got {mu_squash!r}")
-    return str(mu_squash)
-
-
-def concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
-    """
-    :param first: A batch of observations (a tensor, or a dict of tensors)
-    :param second: Another batch of the same kind
-    :return: Both batches stacked along the batch dimension (key by key for dicts)
-    """
-    if isinstance(first, dict):
-        assert isinstance(second, dict)
-        return {key: th.cat((first[key], second[key])) for key in first}
-    assert isinstance(second, th.Tensor)
-    return th.cat((first, second))
+    mu: th.Tensor
 
 
 class NAFNetwork(BasePolicy):
     """
     The NAF Q-network: a state value V(x), a greedy action mu(x) and the Cholesky factor L(x) of the
-    positive definite matrix P(x) = L(x) L(x)^T (Gu et al., section 4).
+    positive definite matrix P(x) = L(x) L(x)^T (Gu et al., section 4, eq. 2-3).
 
     The greedy action is ``tanh``-squashed so it lies in the scaled action space [-1, 1]; since the advantage
-    is a concave quadratic with its maximum at mu(x), mu(x) is also the argmax of Q over that box. With
-    ``mu_squash="clip"`` the mu head stays linear: the advantage is centred on that unbounded m(x), so its gradient
-    does not vanish when the best action lies on a bound (``tanh``'s does, in its flat tails), and the policy acts
-    with clip(m(x), -1, 1). The greedy value is then Q(x, clip(m(x))) <= V(x), the value of the action taken; for
-    more than one action dimension with a non-diagonal P, clip(m(x)) need not be the argmax of Q over the box.
+    is a concave quadratic with its maximum at mu(x), mu(x) is also the argmax of Q over that box, and
+    max_u Q(x, u) = V(x).
 
     :param observation_space: Observation space
     :param action_space: Action space (a bounded ``Box``)
@@ -88,13 +101,10 @@ class NAFNetwork(BasePolicy):
     :param net_arch: Hidden layer widths, of the shared trunk or of each head's MLP
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding three linear heads (``True``) or one MLP per head (``False``, as in the paper)
-    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
-    :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
+    :param batch_norm: Whether to use batch normalisation on the input and hidden layers
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
-    :param mu_squash: ``"tanh"`` (mu(x) = tanh(m(x)), the default) or ``"clip"`` (a linear m(x), acting with its clip)
     """
 
     action_space: spaces.Box
@@ -108,11 +118,9 @@ class NAFNetwork(BasePolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool | str = False,
+        batch_norm: bool = False,
         max_log_diag: float = 5.0,
         normalize_images: bool = True,
-        layer_norm: bool = False,
-        mu_squash: str = "tanh",
     ):
         super().__init__(
             observation_space,
@@ -121,27 +129,24 @@ class NAFNetwork(BasePolicy):
             normalize_images=normalize_images,
             squash_output=True,
         )
-        self.mu_squash = check_mu_squash(mu_squash)
         if net_arch is None:
             net_arch = [200, 200]
         self.net_arch = net_arch
         self.activation_fn = activation_fn
         self.features_dim = features_dim
-        self.share_trunk = share_trunk
-        self.batch_norm = check_batch_norm(batch_norm)
-        self.layer_norm = layer_norm
+        self.share_trunk = check_flag("share_trunk", share_trunk)
+        self.batch_norm = check_flag("batch_norm", batch_norm)
         self.max_log_diag = float(max_log_diag)
         self.action_dim = n = int(np.prod(action_space.shape))
         latent_dim = net_arch[-1] if len(net_arch) > 0 else features_dim
 
         # V, mu and the n(n+1)/2 entries of L: linear heads on one trunk, or one MLP each (the paper)
         head_sizes = (1, n, n * (n + 1) // 2)
-        norms = (self.batch_norm, layer_norm)
-        self.trunk = build_mlp(features_dim, net_arch, activation_fn, *norms) if share_trunk else nn.Sequential()
+        self.trunk = build_mlp(features_dim, net_arch, activation_fn, batch_norm) if share_trunk else nn.Sequential()
         heads = [
             nn.Linear(latent_dim, size)
             if share_trunk
-            else nn.Sequential(build_mlp(features_dim, net_arch, activation_fn, *norms), nn.Linear(latent_dim, size))
+            else nn.Sequential(build_mlp(features_dim, net_arch, activation_fn, batch_norm), nn.Linear(latent_dim, size))
             for size in head_sizes
         ]
         self.value_net, self.mu_net, self.l_net = heads
@@ -158,58 +163,6 @@ class NAFNetwork(BasePolicy):
     def _latent(self, obs: PyTorchObs) -> th.Tensor:
         return self.trunk(self.extract_features(obs, self.features_extractor))
 
-    def squash_mu(self, mu_raw: th.Tensor) -> th.Tensor:
-        """
-        :param mu_raw: The mu head's output m(x)
-        :return: The greedy action in [-1, 1]: tanh(m(x)), or clip(m(x), -1, 1) with ``mu_squash="clip"``
-        """
-        return th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw.clamp(-1.0, 1.0)
-
-    def raw_mu_bound(self, magnitude: float) -> float:
-        """
-        :param magnitude: A magnitude of the greedy action, in [0, 1)
-        :return: The magnitude of m(x) it corresponds to: atanh of it with ``tanh``, itself with ``clip``
-        """
-        return math.atanh(magnitude) if self.mu_squash == "tanh" else magnitude
-
-    def _mu(self, latent: th.Tensor) -> th.Tensor:
-        return self.squash_mu(self.mu_net(latent))
-
-    @staticmethod
-    def _advantage(chol: th.Tensor, centre: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """
-        A = -1/2 (u - c)^T L L^T (u - c), computed as -1/2 ||L^T (u - c)||^2: one batched vector-matrix product,
-        without building P.
-
-        :param chol: L(x), shape (batch, n, n)
-        :param centre: Where the quadratic peaks, shape (batch, n)
-        :param actions: Scaled actions u, shape (batch, n)
-        :return: A, shape (batch, 1)
-        """
-        # (u - c)^T L is the row vector (L^T (u - c))^T
-        projected = th.bmm((actions - centre).unsqueeze(1), chol).squeeze(1)
-        return -0.5 * projected.square().sum(dim=1, keepdim=True)
-
-    def _greedy_value(self, latent: th.Tensor) -> th.Tensor:
-        """
-        :param latent: Trunk output
-        :return: Q(x, mu(x)): V(x) with ``tanh`` (mu and L are not computed), V(x) + A(x, clip(m(x))) with ``clip``
-        """
-        values = self.value_net(latent)
-        if self.mu_squash == "tanh":
-            return values
-        chol, _ = self._cholesky(latent)
-        return self._value_of_clipped_mu(values, chol, self.mu_net(latent))
-
-    def _value_of_clipped_mu(self, values: th.Tensor, chol: th.Tensor, mu_raw: th.Tensor) -> th.Tensor:
-        """
-        :param values: V(x), shape (batch, 1)
-        :param chol: L(x), shape (batch, n, n)
-        :param mu_raw: The linear mu head m(x), shape (batch, n)
-        :return: Q(x, clip(m(x))) = V(x) + A(x, clip(m(x))) for ``mu_squash="clip"``, shape (batch, 1)
-        """
-        return values + self._advantage(chol, mu_raw, self.squash_mu(mu_raw))
-
     def _cholesky(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """
         :param latent: Trunk output (the features themselves when the heads are separate)
@@ -225,22 +178,12 @@ class NAFNetwork(BasePolicy):
 
     def value(self, obs: PyTorchObs) -> th.Tensor:
         """
-        The state value V(x), without computing mu or L.
+        The state value V(x) = max_u Q(x, u), without computing mu or L.
 
         :param obs: Observation
         :return: V(x), shape (batch, 1)
         """
         return self.value_net(self._latent(obs))
-
-    def greedy_value(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        Q at the action the policy takes, Q(x, mu(x)), the value in the Bellman target: V(x) with ``tanh`` (computed
-        without mu or L), Q(x, clip(m(x))) with ``mu_squash="clip"``.
-
-        :param obs: Observation
-        :return: Q(x, mu(x)), shape (batch, 1)
-        """
-        return self._greedy_value(self._latent(obs))
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -249,39 +192,27 @@ class NAFNetwork(BasePolicy):
         :param obs: Observation
         :return: mu(x), shape (batch, action_dim)
         """
-        return self._mu(self._latent(obs))
+        return th.tanh(self.mu_net(self._latent(obs)))
 
-    def evaluate(self, obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs | None = None) -> NAFOutput:
+    def evaluate(self, obs: PyTorchObs, actions: th.Tensor) -> NAFOutput:
         """
-        Q(x, u) and its parts for scaled actions ``u`` (Gu et al., section 4).
+        Q(x, u) and its parts for scaled actions ``u`` (Gu et al., section 4, eq. 2-3).
 
-        The quadratic form is computed as A = -1/2 ||L^T (u - c)||^2, which needs one batched vector-matrix product
-        instead of building P; c = mu(x), or the unclipped m(x) with ``mu_squash="clip"``.
+        The quadratic form is computed as A = -1/2 ||L^T (u - mu)||^2: one batched vector-matrix product, without
+        building P.
 
         :param obs: Observation
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
-        :param next_obs: Next observations (optional): x and x' then go through the features in one pass, so that in
-            training mode batch normalisation normalises both with the same batch statistics (CrossQ, Bhatt et al.
-            2024), and ``next_values`` holds Q(x', mu(x')) (see ``greedy_value``)
-        :return: Q-values, values, advantages, log det P, the raw mu head (and Q(x', mu(x')) with ``next_obs``)
+        :return: Q-values, values, advantages, log det P and mu(x)
         """
-        batch = actions.shape[0]
-        latent = self._latent(obs if next_obs is None else concat_observations(obs, next_obs))
-        all_values = self.value_net(latent)
-        # With next_obs only the value head needs x' (V(x')), unless mu_squash="clip": Q(x', clip(m(x'))) needs m and L
-        # at x' too, so every head runs on the joint batch
-        clip_next = next_obs is not None and self.mu_squash == "clip"
-        head_latent = latent if clip_next else latent[:batch]
-        all_chol, all_log_diag = self._cholesky(head_latent)
-        all_mu_raw = self.mu_net(head_latent)
-        next_values = None if next_obs is None else all_values[batch:]
-        if clip_next:
-            next_values = self._value_of_clipped_mu(all_values[batch:], all_chol[batch:], all_mu_raw[batch:])
-        values, chol, log_diag, mu_raw = all_values[:batch], all_chol[:batch], all_log_diag[:batch], all_mu_raw[:batch]
-        # The quadratic peaks at mu(x) = tanh(m(x)), or at the unclipped m(x) with mu_squash="clip"
-        centre = th.tanh(mu_raw) if self.mu_squash == "tanh" else mu_raw
-        advantages = self._advantage(chol, centre, actions)
-        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu_raw, next_values)
+        latent = self._latent(obs)
+        values = self.value_net(latent)
+        chol, log_diag = self._cholesky(latent)
+        mu = th.tanh(self.mu_net(latent))
+        # (u - mu)^T L is the row vector (L^T (u - mu))^T
+        projected = th.bmm((actions - mu).unsqueeze(1), chol).squeeze(1)
+        advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
+        return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu)
 
     def mu_and_cholesky(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -292,7 +223,7 @@ class NAFNetwork(BasePolicy):
         """
         latent = self._latent(obs)
         chol, _ = self._cholesky(latent)
-        return self._mu(latent), chol
+        return th.tanh(self.mu_net(latent)), chol
 
     def precision(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -316,9 +247,7 @@ class NAFNetwork(BasePolicy):
                 activation_fn=self.activation_fn,
                 share_trunk=self.share_trunk,
                 batch_norm=self.batch_norm,
-                layer_norm=self.layer_norm,
                 max_log_diag=self.max_log_diag,
-                mu_squash=self.mu_squash,
                 features_extractor=self.features_extractor,
             )
         )
@@ -340,10 +269,7 @@ class NAFPolicy(BasePolicy):
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the V, mu and L heads (``True``, faster) or one MLP per head
         (``False``, as in the paper)
-    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
-    :param layer_norm: Whether to use layer normalisation after every hidden ``Linear`` instead of batch
-        normalisation (with ``batch_norm`` too, the input stays batch-normalised)
+    :param batch_norm: Whether to use batch normalisation on the input and hidden layers (as in the paper)
     :param max_log_diag: Bound on the log of L's diagonal entries (so P's eigenvalues stay within
         ``exp(+-2 * max_log_diag)`` per diagonal entry and ``exp`` cannot overflow)
     :param features_extractor_class: Features extractor to use.
@@ -353,8 +279,6 @@ class NAFPolicy(BasePolicy):
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
         (``None``: ``{"fused": True}`` for Adam/AdamW on torch >= 2.4)
     :param n_critics: Number of independent NAF networks (1: the paper; 2: clipped double-V targets)
-    :param mu_squash: ``"tanh"`` (the default: mu(x) = tanh(m(x))) or ``"clip"``: a linear m(x) that centres the
-        advantage, the policy acting with clip(m(x), -1, 1) and the target using Q'(x', clip(m'(x'))) (see ``NAFNetwork``)
     """
 
     naf_net: NAFNetwork
@@ -371,7 +295,7 @@ class NAFPolicy(BasePolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool | str = False,
+        batch_norm: bool = False,
         max_log_diag: float = 5.0,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -379,24 +303,19 @@ class NAFPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
-        layer_norm: bool = False,
-        mu_squash: str = "tanh",
     ):
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"NAF needs a Box action space, got {action_space}")
         if net_arch is None:
             net_arch = [200, 200]
-        if not isinstance(net_arch, list) or not all(isinstance(w, int) and w > 0 for w in net_arch):
-            raise ValueError(f"`net_arch` must be a list of positive ints (hidden widths), got {net_arch!r}")
-        batch_norm = check_batch_norm(batch_norm)
-        for name, flag in (("layer_norm", layer_norm), ("share_trunk", share_trunk)):
-            if not isinstance(flag, bool):
-                raise TypeError(f"`{name}` must be a bool, got {flag!r}")
-        if not max_log_diag > 0:
-            raise ValueError(f"`max_log_diag` must be > 0, got {max_log_diag}")
-        if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
-            raise ValueError(f"`n_critics` must be an integer >= 1, got {n_critics!r}")
-        mu_squash = check_mu_squash(mu_squash)
+        if not isinstance(net_arch, list):
+            raise TypeError(f"net_arch must be a list of positive ints (hidden widths), got {net_arch!r}")
+        for i, width in enumerate(net_arch):
+            check_int(f"net_arch[{i}]", width, 1)
+        check_flag("batch_norm", batch_norm)
+        check_flag("share_trunk", share_trunk)
+        check_number("max_log_diag", max_log_diag, 0.0, low_open=True)
+        check_int("n_critics", n_critics, 1)
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW) and _FUSED_ADAM:
             optimizer_kwargs = {"fused": True}
         super().__init__(
@@ -413,9 +332,7 @@ class NAFPolicy(BasePolicy):
         self.activation_fn = activation_fn
         self.share_trunk = share_trunk
         self.batch_norm = batch_norm
-        self.layer_norm = layer_norm
         self.max_log_diag = max_log_diag
-        self.mu_squash = mu_squash
         self.n_critics = n_critics
         self.net_args = {
             "observation_space": self.observation_space,
@@ -424,9 +341,7 @@ class NAFPolicy(BasePolicy):
             "activation_fn": self.activation_fn,
             "share_trunk": self.share_trunk,
             "batch_norm": self.batch_norm,
-            "layer_norm": self.layer_norm,
             "max_log_diag": self.max_log_diag,
-            "mu_squash": mu_squash,
             "normalize_images": normalize_images,
         }
         self._build(lr_schedule)
@@ -510,9 +425,7 @@ class NAFPolicy(BasePolicy):
                 activation_fn=self.net_args["activation_fn"],
                 share_trunk=self.net_args["share_trunk"],
                 batch_norm=self.net_args["batch_norm"],
-                layer_norm=self.net_args["layer_norm"],
                 max_log_diag=self.net_args["max_log_diag"],
-                mu_squash=self.net_args["mu_squash"],
                 n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
@@ -522,6 +435,24 @@ class NAFPolicy(BasePolicy):
             )
         )
         return data
+
+    @classmethod
+    def load(cls: type[SelfNAFPolicy], path: str, device: th.device | str = "auto") -> SelfNAFPolicy:
+        """
+        Load a policy saved with ``policy.save(path)``; a policy saved before 0.1.0 with a removed option set is
+        refused, naming it (see ``REMOVED_OPTIONS``).
+
+        :param path: The file
+        :param device: Device on which the policy should be loaded
+        :return: The policy
+        """
+        device = get_device(device)
+        # weights_only=False, as in SB3: the constructor arguments hold gymnasium spaces and classes
+        saved_variables = th.load(path, map_location=device, weights_only=False)
+        model = cls(**drop_removed_options(saved_variables["data"]))
+        model.load_state_dict(saved_variables["state_dict"])
+        model.to(device)
+        return model
 
     def set_training_mode(self, mode: bool) -> None:
         """
@@ -548,9 +479,7 @@ class MultiInputPolicy(NAFPolicy):
     :param net_arch: Hidden layer widths
     :param activation_fn: Activation function
     :param share_trunk: One MLP feeding the three heads (``True``) or one MLP per head (``False``)
-    :param batch_norm: Normalisation on the input and hidden layers: ``False``, ``True`` (batch normalisation)
-        or ``"renorm"`` (batch renormalisation, ``BatchRenorm1d``: once its clips open, training and evaluation agree)
-    :param layer_norm: Whether to use layer normalisation on the hidden layers (instead of batch normalisation there)
+    :param batch_norm: Whether to use batch normalisation on the input and hidden layers
     :param max_log_diag: Bound on the log of L's diagonal entries
     :param features_extractor_class: Features extractor to use (``CombinedExtractor`` by default)
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -558,7 +487,6 @@ class MultiInputPolicy(NAFPolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
     :param n_critics: Number of independent NAF networks (2: clipped double-V targets)
-    :param mu_squash: ``"tanh"`` (the default) or ``"clip"`` (see ``NAFPolicy``)
     """
 
     def __init__(
@@ -569,7 +497,7 @@ class MultiInputPolicy(NAFPolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         share_trunk: bool = True,
-        batch_norm: bool | str = False,
+        batch_norm: bool = False,
         max_log_diag: float = 5.0,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -577,8 +505,6 @@ class MultiInputPolicy(NAFPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
-        layer_norm: bool = False,
-        mu_squash: str = "tanh",
     ):
         super().__init__(
             observation_space,
@@ -595,6 +521,4 @@ class MultiInputPolicy(NAFPolicy):
             optimizer_class,
             optimizer_kwargs,
             n_critics,
-            layer_norm,
-            mu_squash,
         )
