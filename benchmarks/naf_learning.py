@@ -19,8 +19,9 @@ Examples::
         --override 'naf:env_wrapper=[{sb3_skilltree.wrappers.ScaleReward: {scale: 0.1}}]'
     python benchmarks/naf_learning.py --env Pendulum-v1 --plot-only --out /tmp/naf_results
 
-An ``env_wrapper`` entry (in the YAML or as an override) wraps the training and evaluation envs outside
-``Monitor``, as rl-zoo3 does, so the returns reported stay those of the unwrapped task. ``--diagnose`` (NAF) also
+Entries are read by ``sb3_skilltree.hyperparams`` (the package's one zoo reader). An ``env_wrapper`` entry (in the
+YAML or as an override; classes from its allow-list only) wraps the training and evaluation envs outside ``Monitor``,
+as rl-zoo3 does, so the returns reported stay those of the unwrapped task. ``--diagnose`` (NAF) also
 prints, at each evaluation, the share of mu at the bounds on replay states with batch norm in eval and in train mode
 (``mu_saturation_report``); it draws from its own generator, so the run's curve is the same with or without it.
 """
@@ -32,7 +33,6 @@ import csv
 import glob
 import os
 import time
-from collections.abc import Callable
 from copy import deepcopy
 from pathlib import Path
 from typing import Any
@@ -41,17 +41,18 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 import yaml
-from stable_baselines3 import DDPG
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-from sb3_skilltree.hyperparams import learning_rate_schedule, parse_python_literal
+
+from sb3_skilltree.common import paths
+from sb3_skilltree.common.algorithms import algorithm_class
+from sb3_skilltree.hyperparams import entry_kwargs, read_zoo_file, wrap_env
 from sb3_skilltree.naf import NAF
 from sb3_skilltree.naf.naf import MU_SATURATION
 
-ALGOS: dict[str, Any] = {"naf": NAF, "ddpg": DDPG}
-REPO_ROOT = Path(__file__).resolve().parents[1]
+#: The algorithms compared (names for ``algorithm_class``)
+ALGOS = ("ddpg", "naf")
 FIELDS = ["env", "algo", "seed", "timesteps", "mean_return", "std_return", "wall_time_s", "saturated"]
 
 
@@ -61,7 +62,7 @@ def hyperparams_file(algo: str) -> Path:
     :return: The YAML file its hyperparameters are read from
     """
     if algo == "naf":
-        return REPO_ROOT / "zoo_hyperparams" / "naf.yml"
+        return paths.hyperparams_file("naf")
     import rl_zoo3
 
     return Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
@@ -76,8 +77,7 @@ def load_hyperparams(algo: str, env_id: str, overrides: list[str]) -> dict[str, 
     :param overrides: Overrides as ``algo:key=value`` strings
     :return: The raw hyperparameters (still in rl-zoo3 form)
     """
-    with open(hyperparams_file(algo)) as file:
-        table = yaml.safe_load(file)
+    table = read_zoo_file(hyperparams_file(algo))
     key = env_id if env_id in table else env_id.replace("-v5", "-v4")
     if key not in table:
         raise KeyError(f"No {algo} hyperparameters for {env_id} in {hyperparams_file(algo)}")
@@ -95,52 +95,6 @@ def load_hyperparams(algo: str, env_id: str, overrides: list[str]) -> dict[str, 
                 pass
         params[name] = parsed
     return params
-
-
-def env_wrapper(params: dict[str, Any]) -> Callable[[gym.Env], gym.Env]:
-    """
-    Read rl-zoo3's ``env_wrapper`` entry and return what wraps each env with it (the identity without one).
-
-    As in rl-zoo3 (and SB3's ``make_vec_env``) the wrappers go outside ``Monitor``, on the training and the
-    evaluation env alike, so the evaluation returns stay those of the unwrapped task (e.g. unscaled rewards).
-
-    :param params: Hyperparameters as read from the YAML file
-    :return: A callable that wraps one env
-    """
-    spec = params.get("env_wrapper")
-    if spec is None:
-        return lambda env: env
-    from rl_zoo3.utils import get_wrapper_class
-
-    wrapper = get_wrapper_class({"env_wrapper": spec})
-    assert wrapper is not None
-    return wrapper
-
-
-def to_kwargs(params: dict[str, Any], action_dim: int) -> tuple[str, dict[str, Any]]:
-    """
-    Turn rl-zoo3 hyperparameters into constructor keyword arguments.
-
-    :param params: Hyperparameters as read from the YAML file
-    :param action_dim: Size of the action space (for the action noise)
-    :return: The policy name and the keyword arguments
-    """
-    params = dict(params)
-    params.pop("n_timesteps", None)
-    params.pop("env_wrapper", None)  # applied to the envs by env_wrapper()
-    policy = params.pop("policy", "MlpPolicy")
-    noise_type, noise_std = params.pop("noise_type", None), params.pop("noise_std", 0.1)
-    if noise_type == "normal":
-        params["action_noise"] = NormalActionNoise(np.zeros(action_dim), noise_std * np.ones(action_dim))
-    elif noise_type == "ornstein-uhlenbeck":
-        params["action_noise"] = OrnsteinUhlenbeckActionNoise(np.zeros(action_dim), noise_std * np.ones(action_dim))
-    elif noise_type is not None:
-        raise ValueError(f"Unknown noise_type {noise_type!r}")
-    if isinstance(params.get("policy_kwargs"), str):
-        params["policy_kwargs"] = parse_python_literal(params["policy_kwargs"], "policy_kwargs")
-    if "learning_rate" in params:  # "lin_1e-3": linear decay to 0 over the run, as in rl-zoo3
-        params["learning_rate"] = learning_rate_schedule(params["learning_rate"])
-    return policy, params
 
 
 class CurveCallback(BaseCallback):
@@ -230,13 +184,14 @@ def run_one(args: argparse.Namespace, algo: str, seed: int) -> Path:
     :return: The CSV file written
     """
     params = load_hyperparams(algo, args.env, args.override)
-    wrapper = env_wrapper(params)
-    env, eval_env = (wrapper(Monitor(gym.make(args.env))) for _ in range(2))
+    algorithm = algorithm_class(algo)
+    n_actions = int(np.prod(gym.make(args.env).action_space.shape))
+    kwargs, zoo = entry_kwargs(algorithm, params, f"{hyperparams_file(algo)}: [{args.env}]", n_actions)
+    env, eval_env = (wrap_env(Monitor(gym.make(args.env)), zoo.get("env_wrapper", [])) for _ in range(2))
     eval_env.reset(seed=10_000 + seed)
     eval_env.action_space.seed(10_000 + seed)
-    policy, kwargs = to_kwargs(params, int(np.prod(env.action_space.shape)))
     print(f"[{algo} seed={seed}] {args.env} {args.steps} steps, hyperparameters: {params}", flush=True)
-    model = ALGOS[algo](policy, env, seed=seed, verbose=0, device="cpu", **kwargs)
+    model = algorithm(zoo.get("policy", "MlpPolicy"), env, seed=seed, verbose=0, device="cpu", **kwargs)
     callback = CurveCallback(eval_env, args.eval_interval, args.eval_episodes, diagnose=args.diagnose and algo == "naf")
     start = time.perf_counter()
     model.learn(args.steps, callback=callback)
@@ -318,7 +273,7 @@ def summarize_and_plot(out_dir: str, env_id: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="Pendulum-v1", help="Gymnasium environment ID")
-    parser.add_argument("--algos", nargs="+", default=["naf", "ddpg"], choices=sorted(ALGOS))
+    parser.add_argument("--algos", nargs="+", default=["naf", "ddpg"], choices=ALGOS)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=15_000, help="Environment steps per run")
     parser.add_argument("--eval-interval", type=int, default=1_000, help="Environment steps between evaluations")

@@ -1,17 +1,21 @@
 """rl-zoo3-format hyperparameter files, read without ``eval``.
 
 rl-zoo3 ``eval``s strings such as ``policy_kwargs: "dict(net_arch=[400, 300])"``; this reader parses them with
-:mod:`ast` and accepts only literals, ``dict(...)`` calls and a short list of activation functions, so a
-YAML file cannot run code. The result is ready for the algorithm's constructor.
+:mod:`ast` and accepts only literals, ``dict(...)`` calls and a short list of activation functions, and it resolves
+``env_wrapper`` classes only from an allow-list of modules (:data:`WRAPPER_MODULES`, checked before anything is
+imported), so a YAML file cannot run code. The result is ready for the algorithm's constructor, and
+:func:`wrap_env` applies the wrappers.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib
 import inspect
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import yaml
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -25,7 +29,17 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {
 #: Keys of a zoo entry that are not constructor arguments.
 ZOO_KEYS = frozenset({"n_timesteps", "policy", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack"})
 #: Zoo keys this reader does not support (they need code).
-UNSUPPORTED_KEYS = frozenset({"env_wrapper", "frame_stack", "callback", "vec_env_wrapper"})
+UNSUPPORTED_KEYS = frozenset({"frame_stack", "callback", "vec_env_wrapper"})
+#: Where ``env_wrapper`` classes may come from: this project's wrappers, Gymnasium's and SB3's (a module named here,
+#: or one inside it). A name outside them is refused before anything is imported.
+WRAPPER_MODULES = (
+    "sb3_skilltree.wrappers",
+    "gymnasium.wrappers",
+    "stable_baselines3.common.atari_wrappers",
+    "stable_baselines3.common.monitor",
+)
+#: A parsed ``env_wrapper`` entry: wrapper classes with their keyword arguments, innermost first.
+Wrappers = list[tuple[type[gym.Wrapper], dict[str, Any]]]
 
 
 class HyperparameterError(ValueError):
@@ -103,6 +117,73 @@ def read_zoo_file(path: str | Path) -> dict[str, dict[str, Any]]:
     return data
 
 
+def wrapper_class(name: Any, where: str = "env_wrapper") -> type[gym.Wrapper]:
+    """Resolve a dotted ``"module.Class"`` name from :data:`WRAPPER_MODULES` into a Gymnasium wrapper class.
+
+    :param name: the dotted name, e.g. ``"sb3_skilltree.wrappers.ScaleReward"``
+    :param where: what to name in error messages (file, entry and key)
+    :raises HyperparameterError: not a dotted name, a module outside the allow-list (refused before importing it),
+        no such class, or a class that is not a ``gymnasium.Wrapper``
+    """
+    if not isinstance(name, str) or "." not in name:
+        raise HyperparameterError(f"{where}: a wrapper is named 'module.Class', got {name!r}")
+    module_name, _, class_name = name.rpartition(".")
+    allowed = any(module_name == module or module_name.startswith(module + ".") for module in WRAPPER_MODULES)
+    if not allowed or not all(part.isidentifier() and not part.startswith("_") for part in name.split(".")):
+        raise HyperparameterError(f"{where}: {name!r} is not allowed; wrappers come from {', '.join(WRAPPER_MODULES)}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise HyperparameterError(f"{where}: cannot import {module_name!r} for {name!r}: {error}") from None
+    cls = getattr(module, class_name, None)
+    if not (isinstance(cls, type) and issubclass(cls, gym.Wrapper)):
+        raise HyperparameterError(f"{where}: {name!r} is not a gymnasium.Wrapper class")
+    return cls
+
+
+def parse_env_wrapper(spec: Any, where: str = "env_wrapper") -> Wrappers:
+    """Read rl-zoo3's ``env_wrapper``: ``"module.Class"``, ``{"module.Class": {kwargs}}`` or a list of those.
+
+    :param spec: the value from the YAML file
+    :param where: what to name in error messages (file, entry and key)
+    :return: the wrapper classes (see :func:`wrapper_class`) and their keyword arguments, innermost first
+    :raises HyperparameterError: a malformed value or a wrapper :func:`wrapper_class` refuses
+    """
+    items = spec if isinstance(spec, list) else [spec]
+    wrappers: Wrappers = []
+    for item in items:
+        if isinstance(item, dict):
+            if len(item) != 1:
+                raise HyperparameterError(f"{where}: one 'module.Class' per mapping, got {item!r}")
+            ((name, kwargs),) = item.items()
+            kwargs = {} if kwargs is None else kwargs
+            if not (isinstance(kwargs, dict) and all(isinstance(key, str) for key in kwargs)):
+                raise HyperparameterError(f"{where}: the arguments of {name!r} must be a mapping by name, got {kwargs!r}")
+            wrappers.append((wrapper_class(name, where), dict(kwargs)))
+        elif isinstance(item, str):
+            wrappers.append((wrapper_class(item, where), {}))
+        else:
+            raise HyperparameterError(
+                f"{where}: 'module.Class', {{'module.Class': {{kwargs}}}} or a list of them, got {item!r}"
+            )
+    return wrappers
+
+
+def wrap_env(env: gym.Env, wrappers: Wrappers) -> gym.Env:
+    """Apply a parsed ``env_wrapper`` entry, the first wrapper innermost (as rl-zoo3 does).
+
+    Wrap outside ``Monitor`` so that logged and evaluated returns stay those of the task (rl-zoo3 and SB3's
+    ``make_vec_env`` put ``env_wrapper`` / ``wrapper_class`` there too).
+
+    :param env: the environment
+    :param wrappers: what :func:`parse_env_wrapper` (or ``algorithm_kwargs``'s ``zoo["env_wrapper"]``) gave
+    :return: the wrapped environment
+    """
+    for cls, kwargs in wrappers:
+        env = cls(env, **kwargs)
+    return env
+
+
 def algorithm_kwargs(
     algorithm: type, env_id: str, path: str | Path, n_actions: int | None = None
 ) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -113,40 +194,59 @@ def algorithm_kwargs(
     :param path: the YAML file
     :param n_actions: action dimension, needed when the entry sets ``noise_type``
     :return: ``(kwargs, zoo)``: constructor kwargs, and the zoo-only settings (``n_timesteps``, ``policy``,
-        ``normalize``, ``n_envs``)
+        ``normalize``, ``n_envs``, and ``env_wrapper`` parsed by :func:`parse_env_wrapper`: apply it with
+        :func:`wrap_env`)
     :raises HyperparameterError: unknown key (naming the file, the key and the allowed keys), bad value
     """
     entries = read_zoo_file(path)
     if env_id in entries:
-        entry = dict(entries[env_id])
+        entry = entries[env_id]
     elif "default" in entries:
-        entry = dict(entries["default"])
+        entry = entries["default"]
     else:
         raise HyperparameterError(f"{path}: no entry for {env_id!r} and no 'default' entry; entries: {sorted(entries)}")
+    return entry_kwargs(algorithm, entry, f"{path}: [{env_id}]", n_actions)
+
+
+def entry_kwargs(
+    algorithm: type, entry: dict[str, Any], where: str, n_actions: int | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Constructor kwargs for ``algorithm`` from one zoo entry (what :func:`algorithm_kwargs` does once it has it).
+
+    :param algorithm: the SB3 algorithm class (its constructor's signature decides what is accepted)
+    :param entry: the entry, as read from the YAML file (not modified)
+    :param where: what to name in error messages (file and entry)
+    :param n_actions: action dimension, needed when the entry sets ``noise_type``
+    :return: ``(kwargs, zoo)`` as :func:`algorithm_kwargs` returns them
+    :raises HyperparameterError: unknown key (naming the key and the allowed keys), bad value
+    """
+    entry = dict(entry)
     accepted = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model"}
     for key in entry:
         if key in UNSUPPORTED_KEYS:
-            raise HyperparameterError(f"{path}: [{env_id}] key {key!r} needs code and is not supported by this reader")
+            raise HyperparameterError(f"{where} key {key!r} needs code and is not supported by this reader")
         if key not in accepted and key not in ZOO_KEYS:
             raise HyperparameterError(
-                f"{path}: [{env_id}] {algorithm.__name__} does not accept {key!r}; allowed: {sorted(accepted | ZOO_KEYS)}"
+                f"{where} {algorithm.__name__} does not accept {key!r}; allowed: {sorted(accepted | ZOO_KEYS)}"
             )
     zoo = {key: entry.pop(key) for key in list(entry) if key in ZOO_KEYS}
+    if "env_wrapper" in zoo:
+        zoo["env_wrapper"] = parse_env_wrapper(zoo["env_wrapper"], f"{where} env_wrapper")
     if isinstance(entry.get("policy_kwargs"), str):
-        entry["policy_kwargs"] = parse_python_literal(entry["policy_kwargs"], f"{path}: [{env_id}] policy_kwargs")
+        entry["policy_kwargs"] = parse_python_literal(entry["policy_kwargs"], f"{where} policy_kwargs")
     if "learning_rate" in entry:
-        entry["learning_rate"] = learning_rate_schedule(entry["learning_rate"], f"{path}: [{env_id}] learning_rate")
+        entry["learning_rate"] = learning_rate_schedule(entry["learning_rate"], f"{where} learning_rate")
     for key in ("train_freq",):
         if isinstance(entry.get(key), list):
             entry[key] = tuple(entry[key])
     noise_type = zoo.pop("noise_type", None)
     if noise_type is not None:
         if n_actions is None:
-            raise HyperparameterError(f"{path}: [{env_id}] noise_type needs the action dimension (n_actions)")
+            raise HyperparameterError(f"{where} noise_type needs the action dimension (n_actions)")
         std = float(zoo.pop("noise_std", 0.1))
         noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
         if noise_type not in noises:
-            raise HyperparameterError(f"{path}: [{env_id}] noise_type {noise_type!r}; allowed: {sorted(noises)}")
+            raise HyperparameterError(f"{where} noise_type {noise_type!r}; allowed: {sorted(noises)}")
         entry["action_noise"] = noises[noise_type](np.zeros(n_actions), std * np.ones(n_actions))
     zoo.pop("noise_std", None)
     return entry, zoo

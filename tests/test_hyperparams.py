@@ -1,17 +1,25 @@
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 from stable_baselines3 import DDPG, DQN, TD3
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 from torch import nn
 
+from sb3_skilltree import hyperparams
 from sb3_skilltree.hyperparams import (
     HyperparameterError,
     algorithm_kwargs,
+    entry_kwargs,
     learning_rate_schedule,
+    parse_env_wrapper,
     parse_python_literal,
     read_zoo_file,
+    wrap_env,
 )
+from sb3_skilltree.naf import NAF
+from sb3_skilltree.wrappers import ScaleReward
 
 ZOO = Path(__file__).resolve().parents[1] / "zoo_hyperparams"
 COURSES = [
@@ -91,3 +99,98 @@ def test_learning_rate_schedule_values():
 def test_learning_rate_schedule_bad(rate):
     with pytest.raises(HyperparameterError, match=r"naf\.yml: \[X\] learning_rate"):
         learning_rate_schedule(rate, "naf.yml: [X] learning_rate")
+
+
+def test_env_wrapper_of_the_naf_file_is_parsed_and_applied_outside_monitor():
+    kwargs, zoo = algorithm_kwargs(NAF, "HalfCheetah-v5", ZOO / "naf.yml", n_actions=6)
+    assert "env_wrapper" not in kwargs
+    assert zoo["env_wrapper"] == [(ScaleReward, {"scale": 0.1})]
+    env = wrap_env(Monitor(gym.make("Pendulum-v1")), zoo["env_wrapper"])
+    assert isinstance(env, ScaleReward) and env.scale == 0.1 and isinstance(env.env, Monitor)
+    plain = Monitor(gym.make("Pendulum-v1"))
+    env.reset(seed=0)
+    plain.reset(seed=0)
+    action = env.action_space.sample()
+    assert env.step(action)[1] == pytest.approx(0.1 * plain.step(action)[1])
+    # entries without env_wrapper give none
+    assert "env_wrapper" not in algorithm_kwargs(NAF, "Pendulum-v1", ZOO / "naf.yml", n_actions=1)[1]
+
+
+def test_env_wrapper_forms_and_order():
+    # A string, a mapping to kwargs (or to nothing) and a list of those; the first wrapper is the innermost
+    assert parse_env_wrapper("gymnasium.wrappers.ClipAction") == [(gym.wrappers.ClipAction, {})]
+    assert parse_env_wrapper({"gymnasium.wrappers.TimeLimit": {"max_episode_steps": 5}}) == [
+        (gym.wrappers.TimeLimit, {"max_episode_steps": 5})
+    ]
+    wrappers = parse_env_wrapper(
+        [
+            "gymnasium.wrappers.ClipAction",
+            {"sb3_skilltree.wrappers.ScaleReward": {"scale": 2.0}},
+            {"gymnasium.wrappers.ClipAction": None},
+        ]
+    )
+    assert [cls for cls, _ in wrappers] == [gym.wrappers.ClipAction, ScaleReward, gym.wrappers.ClipAction]
+    env = wrap_env(gym.make("Pendulum-v1"), wrappers)
+    assert isinstance(env, gym.wrappers.ClipAction) and isinstance(env.env, ScaleReward) and env.env.scale == 2.0
+    assert parse_env_wrapper([]) == []
+    monitor = parse_env_wrapper("stable_baselines3.common.monitor.Monitor")
+    assert monitor == [(Monitor, {})]
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("os.system", "'os.system' is not allowed"),
+        ("subprocess.Popen", "not allowed"),
+        ({"builtins.eval": {"x": 1}}, "'builtins.eval' is not allowed"),
+        ("sb3_skilltree.wrappers.math", "not a gymnasium.Wrapper"),  # a module the wrappers module imports
+        ("sb3_skilltree.wrappers.gym.Wrapper", "cannot import"),  # no reaching through an imported name
+        ("gymnasium.wrappers.__builtins__", "not allowed"),
+        ("sb3_skilltree.wrappers.NoSuchWrapper", "not a gymnasium.Wrapper"),
+        ("stable_baselines3.common.atari_wrappers.np", "not a gymnasium.Wrapper"),
+        ("sb3_skilltree.hyperparams.HyperparameterError", "not allowed"),
+        ("ScaleReward", "'module.Class'"),
+        (42, "'module.Class'"),
+        ([["gymnasium.wrappers.ClipAction"]], "or a list of them"),
+        ({"gymnasium.wrappers.ClipAction": None, "gymnasium.wrappers.TimeLimit": None}, "one 'module.Class' per mapping"),
+        ({"sb3_skilltree.wrappers.ScaleReward": [0.1]}, "must be a mapping by name"),
+        ({"sb3_skilltree.wrappers.ScaleReward": {1: 0.1}}, "must be a mapping by name"),
+    ],
+)
+def test_env_wrapper_refuses_what_is_not_an_allowed_wrapper(spec, match, monkeypatch):
+    imported = []
+    import_module = hyperparams.importlib.import_module
+
+    def spy(name: str):
+        imported.append(name)
+        return import_module(name)
+
+    monkeypatch.setattr(hyperparams.importlib, "import_module", spy)
+    with pytest.raises(HyperparameterError, match=match):
+        parse_env_wrapper(spec, "naf.yml: [X] env_wrapper")
+    # Nothing outside the allow-list was imported
+    assert all(name.startswith(hyperparams.WRAPPER_MODULES) for name in imported), imported
+
+
+def test_env_wrapper_error_names_the_file_entry_and_key(tmp_path):
+    path = tmp_path / "bad.yml"
+    path.write_text("Pendulum-v1:\n  env_wrapper: os.system\n")
+    with pytest.raises(HyperparameterError, match=r"bad\.yml: \[Pendulum-v1\] env_wrapper: 'os\.system' is not allowed"):
+        algorithm_kwargs(DDPG, "Pendulum-v1", path)
+    path.write_text("Pendulum-v1:\n  env_wrapper:\n    - sb3_skilltree.wrappers.Missing\n")
+    with pytest.raises(HyperparameterError, match=r"\[Pendulum-v1\] env_wrapper: 'sb3_skilltree\.wrappers\.Missing'"):
+        algorithm_kwargs(DDPG, "Pendulum-v1", path)
+
+
+def test_entry_kwargs_reads_one_entry_without_changing_it():
+    entry = {
+        "n_timesteps": 10,
+        "policy": "MlpPolicy",
+        "learning_rate": "lin_1e-3",
+        "env_wrapper": "gymnasium.wrappers.ClipAction",
+    }
+    kwargs, zoo = entry_kwargs(DDPG, entry, "here: [X]")
+    assert kwargs["learning_rate"](1.0) == pytest.approx(1e-3) and zoo["env_wrapper"] == [(gym.wrappers.ClipAction, {})]
+    assert entry["env_wrapper"] == "gymnasium.wrappers.ClipAction" and entry["learning_rate"] == "lin_1e-3"
+    with pytest.raises(HyperparameterError, match=r"here: \[X\] DDPG does not accept 'frobnicate'"):
+        entry_kwargs(DDPG, {"frobnicate": 1}, "here: [X]")

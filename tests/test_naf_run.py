@@ -7,7 +7,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-import yaml
 from gymnasium import spaces
 from stable_baselines3 import DDPG
 from stable_baselines3.common.callbacks import BaseCallback
@@ -327,22 +326,17 @@ ZOO_FILE = Path(__file__).resolve().parents[1] / "zoo_hyperparams" / "naf.yml"
         "SkillTree/CheetahSteps-v0",
     ],
 )
-def test_zoo_hyperparameters_fit_the_constructor(env_id: str, tmp_path) -> None:
-    from sb3_skilltree.hyperparams import algorithm_kwargs, read_zoo_file
+def test_zoo_hyperparameters_fit_the_constructor(env_id: str) -> None:
+    from sb3_skilltree.hyperparams import algorithm_kwargs, wrap_env
 
-    entry = read_zoo_file(ZOO_FILE)[env_id]
-    # env_wrapper is rl-zoo3's to apply (tests/test_wrappers.py builds it); the constructor check reads the rest
-    entry.pop("env_wrapper", None)
-    path = tmp_path / "naf.yml"
-    path.write_text(yaml.safe_dump({env_id: entry}))
-    kwargs, zoo = algorithm_kwargs(NAF, env_id, path, n_actions=6)
+    kwargs, zoo = algorithm_kwargs(NAF, env_id, ZOO_FILE, n_actions=6)
     assert zoo["policy"] == "MlpPolicy" and zoo["n_timesteps"] > 0
     assert isinstance(kwargs["policy_kwargs"]["net_arch"], list)
     env = "Pendulum-v1" if env_id == "Pendulum-v1" else ShapeEnv6()
     if env_id == "Pendulum-v1":
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))
     kwargs["buffer_size"] = 1000  # only the construction is checked here
-    NAF(zoo["policy"], env, **kwargs)
+    NAF(zoo["policy"], wrap_env(env, zoo.get("env_wrapper", [])), **kwargs)
 
 
 class ShapeEnv6(gym.Env):
