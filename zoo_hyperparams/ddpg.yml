@@ -1,6 +1,4 @@
-# SB3 DDPG hyperparameters for the SkillTree courses (rl-zoo3 format; read by rl-zoo3 and by
-# sb3_skilltree.hyperparams without eval). Based on rl-zoo3's MuJoCo block for DDPG, with [256, 256]
-# networks (about 2x faster than [400, 300] on a 2-core CPU).
+# SB3 DDPG for the courses (rl-zoo3 format; rl-zoo3's MuJoCo block with [256, 256]): docs/results.md
 default: &mujoco-defaults
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'

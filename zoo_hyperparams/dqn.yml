@@ -1,7 +1,4 @@
-# SB3 DQN hyperparameters for the meta-controller over frozen skills (rl-zoo3 format). The env it sees is
-# an OptionsWrapper: one meta-step runs a skill for up to option_steps low-level steps, so episodes are
-# short (1000 / option_steps meta-steps) and the buffer small. Use replay_buffer_class=SMDPReplayBuffer
-# (set in code: rl-zoo3 cannot name a class) so that targets discount by gamma^N.
+# DQN meta-controller over frozen skills, with SMDPReplayBuffer set in code (rl-zoo3 format): docs/results.md
 default: &meta-defaults
   n_timesteps: 4000
   policy: 'MlpPolicy'

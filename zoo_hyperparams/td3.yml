@@ -1,6 +1,4 @@
-# SB3 TD3 hyperparameters for the SkillTree courses (rl-zoo3 format; read by rl-zoo3 and by
-# sb3_skilltree.hyperparams without eval). rl-zoo3's MuJoCo block for TD3 with [256, 256] networks.
-# Not tuned on the courses yet.
+# SB3 TD3 (rl-zoo3 format; rl-zoo3's MuJoCo block with [256, 256], not tuned on the courses): docs/zoo.md
 default: &mujoco-defaults
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
