@@ -49,7 +49,8 @@ def arm_setup(
     :raises ValueError: a zoo key or override the algorithm does not accept, naming the file or arm, key and allowed keys
     """
     node, _ = arm_nodes(arm, hyperparams_dir=hyperparams_dir)
-    return node_setup(node, n_actions)
+    setup = node_setup(node, n_actions)
+    return setup.algorithm, setup.policy, setup.kwargs
 
 
 def course_section(env: gym.Env) -> tuple[float, float] | None:
@@ -101,14 +102,15 @@ class RunContext:
         self.options: OptionsWrapper | None = None
         node, children = arm_nodes(arm, seed, hyperparams_dir)
         if arm.is_meta:
-            self.algorithm, self.policy, self.kwargs = node_setup(node, None)
+            self.setup = node_setup(node, None)
             skills = [load_skill(child.pretrained) for child in children]  # type: ignore[arg-type]
-            self.options, self.kwargs = smdp_options(self.counter, skills, node.option_steps, self.kwargs)
+            self.options, self.kwargs = smdp_options(self.counter, skills, node.option_steps, self.setup.kwargs)
             train_env: gym.Env = self.options
         else:
-            n_actions = int(np.prod(self.counter.action_space.shape))  # type: ignore[arg-type]
-            self.algorithm, self.policy, self.kwargs = node_setup(node, n_actions)
+            self.setup = node_setup(node, int(np.prod(self.counter.action_space.shape)))  # type: ignore[arg-type]
+            self.kwargs = self.setup.kwargs
             train_env = self.counter
+        self.algorithm, self.policy = self.setup.algorithm, self.setup.policy
         # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
         # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
         self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps)
@@ -116,12 +118,14 @@ class RunContext:
         if resume_state is not None:
             # Episodes logged after the checkpoint happen again after the resume: drop them.
             _keep_lines(self.monitor_path, int(resume_state.get("monitor_lines", 0)))
-        self.env = Monitor(
+        monitor = Monitor(
             train_env,
             str(self.monitor_path),
             info_keywords=("obstacles_cleared", "is_success", "flipped"),
             override_existing=resume_state is None,
         )
+        # The zoo entry's env_wrapper goes outside Monitor: monitor.csv and the evaluations keep the course's reward.
+        self.env = self.setup.wrap(monitor)
 
     def monitor_lines(self) -> int:
         """Lines written to ``monitor.csv`` so far (saved with each checkpoint)."""

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_skilltree.common.algorithms import algorithm_class
-from sb3_skilltree.hyperparams import algorithm_kwargs
+from sb3_skilltree.hyperparams import Wrappers, algorithm_kwargs, wrap_env
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
 from sb3_skilltree.tree.spec import NodeSpec
 
@@ -32,9 +32,29 @@ class LowLevelStepCounter(gym.Wrapper):
         return self.env.step(action)
 
 
-def node_setup(node: NodeSpec, n_actions: int | None) -> tuple[type[BaseAlgorithm], str, dict[str, Any]]:
-    """The node's algorithm class, policy alias and constructor kwargs: its zoo file's entry for its course (else the
-    file's ``default``), then its ``overrides``.
+class ModelSetup(NamedTuple):
+    """What a node's hyperparameters make of it.
+
+    :param algorithm: the algorithm class
+    :param policy: the policy alias (``"MlpPolicy"``)
+    :param kwargs: the constructor kwargs
+    :param wrappers: the zoo entry's ``env_wrapper`` (allow-listed classes and their kwargs), applied outside
+        ``Monitor`` by :meth:`wrap`
+    """
+
+    algorithm: type[BaseAlgorithm]
+    policy: str
+    kwargs: dict[str, Any]
+    wrappers: Wrappers
+
+    def wrap(self, env: gym.Env) -> gym.Env:
+        """``env`` inside the entry's ``env_wrapper`` (itself when there is none)."""
+        return wrap_env(env, self.wrappers)
+
+
+def node_setup(node: NodeSpec, n_actions: int | None) -> ModelSetup:
+    """The node's algorithm class, policy alias, constructor kwargs and env wrappers: its zoo file's entry for its course
+    (else the file's ``default``), then its ``overrides``.
 
     :param node: a trained node (not a pretrained one)
     :param n_actions: the action dimension, for a zoo entry's ``noise_type`` (None for a meta-controller)
@@ -46,7 +66,8 @@ def node_setup(node: NodeSpec, n_actions: int | None) -> tuple[type[BaseAlgorith
     if node.hyperparams is not None:
         kwargs, zoo = algorithm_kwargs(algorithm, node.course, node.hyperparams, n_actions=n_actions)
     # A copy: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and specs may share override dicts.
-    return algorithm, str(zoo.get("policy", "MlpPolicy")), {**kwargs, **copy.deepcopy(node.overrides)}
+    kwargs = {**kwargs, **copy.deepcopy(node.overrides)}
+    return ModelSetup(algorithm, str(zoo.get("policy", "MlpPolicy")), kwargs, zoo.get("env_wrapper", []))
 
 
 def smdp_options(
@@ -59,7 +80,7 @@ def smdp_options(
     :param env: the low-level course env
     :param children: the frozen skills to choose from
     :param option_steps: low-level steps per meta-step
-    :param kwargs: the DQN's constructor kwargs (from :func:`node_setup`)
+    :param kwargs: the DQN's constructor kwargs (:func:`node_setup`'s)
     :param include_last_skill: append a one-hot of the last skill to the observation
     :return: the :class:`~sb3_skilltree.options.OptionsWrapper` and the kwargs with ``gamma``, ``replay_buffer_class``
         (:class:`~sb3_skilltree.options.SMDPReplayBuffer`) and its ``gamma`` set

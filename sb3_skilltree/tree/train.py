@@ -149,14 +149,15 @@ def train_node(
         raise ValueError(f"node {node.name!r} is a pretrained skill ({node.pretrained}): there is nothing to train")
     counter = LowLevelStepCounter(gym.make(node.course, **node.env_kwargs))
     if node.is_leaf:
-        algorithm, policy, kwargs = node_setup(node, n_actions=int(np.prod(counter.action_space.shape)))  # type: ignore[arg-type]
+        setup = node_setup(node, n_actions=int(np.prod(counter.action_space.shape)))  # type: ignore[arg-type]
         env: gym.Env = counter
+        kwargs = setup.kwargs
     else:
-        algorithm, policy, kwargs = node_setup(node, n_actions=None)
-        env, kwargs = smdp_options(counter, children, node.option_steps, kwargs, node.include_last_skill)
+        setup = node_setup(node, n_actions=None)
+        env, kwargs = smdp_options(counter, children, node.option_steps, setup.kwargs, node.include_last_skill)
 
     def make_model() -> BaseAlgorithm:
-        model = algorithm(policy, Monitor(env), seed=node.seed, verbose=0, **kwargs)
+        model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **kwargs)
         if init_from is not None:
             model.set_parameters(str(init_from), exact_match=True, device=model.device)
         return model

@@ -1,0 +1,66 @@
+"""tree.build: a node spec becomes the same model kwargs and env wrappers wherever it is trained."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import DDPG, DQN
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_skilltree import NAF, SMDPReplayBuffer, load_skill
+from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
+from sb3_skilltree.hyperparams import HyperparameterError
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
+from sb3_skilltree.tree.spec import NodeSpec
+from sb3_skilltree.wrappers import ScaleReward
+
+
+def test_zoo_entry_then_overrides():
+    node = NodeSpec(
+        "walk", "ddpg", "SkillTree/CheetahWalk-v0", 100, hyperparams=str(hyperparams_file("ddpg")), overrides={"tau": 0.01}
+    )
+    setup = node_setup(node, n_actions=6)
+    assert setup.algorithm is DDPG and setup.policy == "MlpPolicy" and setup.wrappers == []
+    assert setup.kwargs["tau"] == 0.01 and setup.kwargs["learning_starts"] == 5000
+    assert setup.kwargs["policy_kwargs"] == {"net_arch": [256, 256]}
+    # Each call gets its own copies: SB3 writes into policy_kwargs.
+    setup.kwargs["policy_kwargs"]["n_critics"] = 1
+    assert "n_critics" not in node_setup(node, n_actions=6).kwargs["policy_kwargs"]
+
+
+def test_no_hyperparameter_file_means_the_algorithm_defaults():
+    setup = node_setup(NodeSpec("x", "naf", "SkillTree/CheetahWalk-v0", 100), n_actions=6)
+    assert setup.algorithm is NAF and setup.kwargs == {} and setup.wrap(env := gym.make("SkillTree/CheetahWalk-v0")) is env
+
+
+def test_env_wrapper_of_the_zoo_entry_goes_outside_monitor():
+    node = NodeSpec("cheetah", "naf", "HalfCheetah-v5", 100, hyperparams=str(hyperparams_file("naf")))
+    setup = node_setup(node, n_actions=6)
+    wrapped = setup.wrap(Monitor(gym.make("HalfCheetah-v5")))
+    assert isinstance(wrapped, ScaleReward) and isinstance(wrapped.env, Monitor)
+    wrapped.reset(seed=0)
+    _, reward, *_ = wrapped.step(np.zeros(6, dtype=np.float32))
+    monitor = wrapped.env
+    assert reward == pytest.approx(0.1 * monitor.rewards[-1])  # the learner sees 0.1x, the monitor the task's reward
+
+
+def test_bad_hyperparameter_file_names_the_key(tmp_path):
+    path = tmp_path / "bad.yml"
+    path.write_text("default:\n  learning_ratez: 1\n")
+    with pytest.raises(HyperparameterError, match="does not accept 'learning_ratez'"):
+        node_setup(NodeSpec("x", "ddpg", "SkillTree/CheetahWalk-v0", 10, hyperparams=str(path)), n_actions=6)
+
+
+def test_smdp_options_use_the_dqn_gamma():
+    counter = LowLevelStepCounter(gym.make("SkillTree/CheetahSteps-v0"))
+    skills = [load_skill(pretrained_skill("walk")), load_skill(pretrained_skill("jump"))]
+    options, kwargs = smdp_options(counter, skills, 5, {"gamma": 0.95, "batch_size": 8})
+    assert options.gamma == 0.95 and options.option_steps == 5 and options.skill_names == ["walk", "jump"]
+    assert kwargs == {
+        "gamma": 0.95,
+        "batch_size": 8,
+        "replay_buffer_class": SMDPReplayBuffer,
+        "replay_buffer_kwargs": {"gamma": 0.95},
+    }
+    model = DQN("MlpPolicy", options, learning_starts=2, **kwargs)
+    model.learn(3)
+    assert model.num_timesteps <= counter.steps <= 5 * model.num_timesteps  # the counter sees every low-level step
