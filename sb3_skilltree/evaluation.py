@@ -13,6 +13,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sb3_skilltree.common.bootstrap import bootstrap_ci
+from sb3_skilltree.common.checks import check_int
+
+__all__ = ["EpisodeStats", "bootstrap_ci", "evaluate", "format_summary_table", "rollout", "summarize"]
+
 Predict = Callable[[np.ndarray], np.ndarray]
 
 
@@ -116,13 +121,14 @@ def evaluate(
 
     :param env: a course env
     :param predict: observation -> action
-    :param episodes: number of episodes, >= 1
+    :param episodes: number of episodes, an integer >= 1
     :param seed: first reset seed
     :param on_episode_start: called before each episode (e.g. ``skill.reset`` for a tree)
     :param section: ``(section_start, section_end)`` for :func:`rollout`'s section return
+    :raises TypeError: ``episodes`` is not an integer
+    :raises ValueError: ``episodes`` < 1
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    episodes = check_int("episodes", episodes)
     start, end = section if section is not None else (None, None)
     stats = []
     for i in range(episodes):
@@ -130,28 +136,6 @@ def evaluate(
             on_episode_start()
         stats.append(rollout(env, predict, seed + i, section_start=start, section_end=end))
     return stats
-
-
-def bootstrap_ci(
-    values: Sequence[float], confidence: float = 0.95, resamples: int = 2000, seed: int = 0
-) -> tuple[float, float]:
-    """Percentile bootstrap confidence interval of the mean.
-
-    :param values: the samples
-    :param confidence: coverage in (0, 1)
-    :param resamples: bootstrap resamples
-    :param seed: seed of the resampling
-    """
-    data = np.asarray(values, dtype=np.float64)
-    if data.size == 0:
-        raise ValueError("bootstrap_ci needs at least one value")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    rng = np.random.default_rng(seed)
-    means = data[rng.integers(0, data.size, size=(resamples, data.size))].mean(axis=1)
-    alpha = (1.0 - confidence) / 2
-    low, high = np.quantile(means, [alpha, 1.0 - alpha])
-    return float(low), float(high)
 
 
 def summarize(stats: Sequence[EpisodeStats]) -> dict[str, tuple[float, float, float]]:

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import sb3_skilltree  # noqa: F401
+from sb3_skilltree.common import bootstrap as common_bootstrap
 from sb3_skilltree.evaluation import EpisodeStats, bootstrap_ci, evaluate, format_summary_table, rollout, summarize
 
 
@@ -19,8 +20,10 @@ def test_rollout_sums_rewards_and_reads_metrics():
 def test_evaluate_uses_consecutive_seeds():
     env = gym.make("SkillTree/CheetahSteps-v0", max_episode_steps=5)
     assert [s.length for s in evaluate(env, lambda obs: np.zeros(6, dtype=np.float32), episodes=3)] == [5, 5, 5]
-    with pytest.raises(ValueError, match="episodes must be >= 1"):
+    with pytest.raises(ValueError, match="episodes must be an integer >= 1, got 0"):
         evaluate(env, lambda obs: np.zeros(6), episodes=0)
+    with pytest.raises(TypeError, match="episodes must be an integer"):
+        evaluate(env, lambda obs: np.zeros(6), episodes=2.0)
 
 
 def test_evaluate_resets_each_episode_and_measures_the_section():
@@ -38,13 +41,9 @@ def test_evaluate_resets_each_episode_and_measures_the_section():
     assert far.section_steps == 0 and far.section_reward_per_step == 0.0
 
 
-def test_bootstrap_ci_brackets_the_mean():
-    values = np.random.default_rng(0).normal(3.0, 1.0, size=200)
-    low, high = bootstrap_ci(values)
-    assert low < values.mean() < high and high - low < 0.5
-    assert bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
-    with pytest.raises(ValueError, match="at least one"):
-        bootstrap_ci([])
+def test_bootstrap_ci_is_the_common_one():
+    # the one bootstrap lives in common/bootstrap.py (tests/test_common_bootstrap.py); evaluation re-exports it
+    assert bootstrap_ci is common_bootstrap.bootstrap_ci
 
 
 def test_summary_table():

@@ -15,6 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from sb3_skilltree.common.bootstrap import check_bootstrap, percentile_interval, resample_means, stratified_resamples
+
 Statistic = Callable[[np.ndarray], float]
 
 
@@ -27,13 +29,6 @@ def _as_scores(scores: np.ndarray | list) -> np.ndarray:
     if not np.all(np.isfinite(data)):
         raise ValueError("scores contain NaN or infinite values")
     return data
-
-
-def _check_bootstrap(confidence: float, resamples: int) -> None:
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if resamples < 1:
-        raise ValueError(f"resamples must be >= 1, got {resamples}")
 
 
 def iqm(scores: np.ndarray | list) -> float:
@@ -79,18 +74,13 @@ def stratified_bootstrap_ci(
     :param resamples: bootstrap resamples, >= 1
     :param seed: seed of the resampling (same seed, same interval)
     :return: ``(low, high)``
+    :raises ValueError: empty or non-finite scores, or ``confidence``/``resamples`` out of range
     """
     data = _as_scores(scores)
-    _check_bootstrap(confidence, resamples)
-    runs, tasks = data.shape
-    rng = np.random.default_rng(seed)
-    # One index matrix per resample: column j draws `runs` rows of task j with replacement (the stratification).
-    rows = rng.integers(0, runs, size=(resamples, runs, tasks))
-    columns = np.broadcast_to(np.arange(tasks), (runs, tasks))
-    values = np.array([statistic(data[rows[i], columns]) for i in range(resamples)])
-    alpha = (1.0 - confidence) / 2
-    low, high = np.quantile(values, [alpha, 1.0 - alpha])
-    return float(low), float(high)
+    check_bootstrap(confidence, resamples)
+    # Each resample draws `runs` rows of every task j from task j's own runs (the stratification).
+    resampled = stratified_resamples(data, resamples, np.random.default_rng(seed))
+    return percentile_interval(np.array([statistic(sample) for sample in resampled]), confidence)
 
 
 def aggregate(
@@ -130,14 +120,13 @@ def ratio_ci(
     a, b = (_as_scores(x)[:, 0] for x in (numerator, denominator))
     if np.any(a < 0) or np.any(b < 0):
         raise ValueError("ratio_ci needs non-negative scores (a ratio of means of mixed-sign scores is meaningless)")
-    _check_bootstrap(confidence, resamples)
+    check_bootstrap(confidence, resamples)
     rng = np.random.default_rng(seed)
-    means_a = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
-    means_b = b[rng.integers(0, b.size, size=(resamples, b.size))].mean(axis=1)
+    means_a = resample_means(a, resamples, rng)  # group A's draws first, then group B's, from one stream
+    means_b = resample_means(b, resamples, rng)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratios = np.where(means_b > 0, means_a / np.where(means_b > 0, means_b, 1.0), np.inf)
         point = float(a.mean() / b.mean()) if b.mean() > 0 else float("inf")
-    alpha = (1.0 - confidence) / 2
     # 'inverted_cdf' picks actual resampled ratios, so infinite ones give an infinite bound instead of NaN
-    low, high = np.quantile(ratios, [alpha, 1.0 - alpha], method="inverted_cdf")
-    return point, float(low), float(high)
+    low, high = percentile_interval(ratios, confidence, method="inverted_cdf")
+    return point, low, high
