@@ -10,8 +10,9 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from sb3_skilltree.common.checks import check_int, check_number
 from sb3_skilltree.envs.course import CheetahCourseEnv
-from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacle, SlopeObstacle, check_number
+from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacle, SlopeObstacle
 
 #: How far (m) the walking course's finish line is: ``is_success`` on CheetahWalk means reaching it upright.
 WALK_FINISH_X = 25.0
@@ -82,7 +83,7 @@ def cheetah_steps(
     :param step_heights: the boxes' heights (m, each in (0, 1]), or ``None`` to draw each box's height per
         episode from ``step_height_range`` with the env's seeded ``np_random``
     :param step_spacing: flat ground (m) between consecutive boxes, > 0
-    :param num_steps: number of boxes when ``step_heights`` is ``None`` (default 3); must match
+    :param num_steps: number of boxes when ``step_heights`` is ``None`` (default 3), an integer >= 1; must match
         ``len(step_heights)`` when both are given
     :param step_length: length of each box (m), > 0
     :param step_start: distance (m) from the start to the first box, >= 1.0
@@ -92,21 +93,31 @@ def cheetah_steps(
     check_number("step_spacing", step_spacing, 0.0, math.inf, low_open=True)
     check_number("step_length", step_length, 0.0, 100.0, low_open=True, high_open=False)
     check_number("step_start", step_start, START_CLEARANCE, math.inf)
-    if step_heights is None:
-        count = 3 if num_steps is None else num_steps
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ValueError(f"num_steps must be an integer >= 1, got {num_steps!r}")
-        heights: list[float | None] = [None] * count
-    else:
-        if isinstance(step_heights, str) or not isinstance(step_heights, Sequence) or len(step_heights) == 0:
-            raise ValueError(f"step_heights must be a non-empty list of heights in metres or None, got {step_heights!r}")
-        if num_steps is not None and num_steps != len(step_heights):
-            raise ValueError(f"num_steps={num_steps!r} does not match len(step_heights)={len(step_heights)}")
-        for i, height in enumerate(step_heights):
-            check_number(f"step_heights[{i}]", height, 0.0, MAX_HEIGHT, low_open=True, high_open=False)
-        heights = list(step_heights)
+    heights = _step_heights(step_heights, num_steps)
     obstacles = [
         BoxObstacle(step_start + i * (step_length + step_spacing), height, step_length, tuple(step_height_range))  # type: ignore[arg-type]
         for i, height in enumerate(heights)
     ]
     return CheetahCourseEnv(obstacles=obstacles, **kwargs)
+
+
+def _step_heights(step_heights: Sequence[float] | None, num_steps: int | None) -> list[float | None]:
+    """The boxes' heights (``None``: drawn per episode), checked against ``num_steps``.
+
+    :param step_heights: the heights (m), or ``None``
+    :param num_steps: the number of boxes, or ``None`` (``len(step_heights)``, else 3)
+    :raises TypeError: ``num_steps`` is not an integer, ``step_heights`` is not a sequence or holds a non-number
+    :raises ValueError: no heights, a height out of (0, 1], or ``num_steps`` < 1 or not ``len(step_heights)``
+    """
+    count = None if num_steps is None else check_int("num_steps", num_steps)
+    if step_heights is None:
+        return [None] * (3 if count is None else count)
+    if isinstance(step_heights, str) or not isinstance(step_heights, Sequence):
+        raise TypeError(f"step_heights must be a list of heights in metres or None, got {step_heights!r}")
+    if len(step_heights) == 0:
+        raise ValueError(f"step_heights must be a non-empty list of heights in metres or None, got {step_heights!r}")
+    if count is not None and count != len(step_heights):
+        raise ValueError(f"num_steps={num_steps!r} does not match len(step_heights)={len(step_heights)}")
+    for i, height in enumerate(step_heights):
+        check_number(f"step_heights[{i}]", height, 0.0, MAX_HEIGHT, low_open=True, high_open=False)
+    return list(step_heights)

@@ -19,6 +19,8 @@ from xml.etree import ElementTree
 
 import numpy as np
 
+from sb3_skilltree.common.checks import check_number
+
 try:  # np.interp's compiled core, without the Python wrapper's argument handling (~1 us per call)
     from numpy._core.multiarray import interp as _compiled_interp
 except ImportError:  # pragma: no cover - other numpy layouts
@@ -35,17 +37,6 @@ HALF_WIDTH = 0.5
 
 BOX_RGBA = "0.30 0.45 0.80 1"
 SLOPE_RGBA = "0.35 0.65 0.40 1"
-
-
-def check_number(name: str, value: float, low: float, high: float, *, low_open: bool = False, high_open: bool = True) -> None:
-    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite number in the given interval."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__} ({value!r})")
-    lo_ok = value > low if low_open else value >= low
-    hi_ok = value < high if high_open else value <= high
-    if not (math.isfinite(value) and lo_ok and hi_ok):
-        interval = f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
-        raise ValueError(f"{name} must be in {interval}, got {value!r}")
 
 
 @dataclass(frozen=True)
