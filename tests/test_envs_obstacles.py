@@ -34,13 +34,13 @@ NAN = float("nan")
         ("SkillTree/CheetahSteps-v0", {"step_heights": [NAN]}, r"step_heights\[0\]"),
         ("SkillTree/CheetahSteps-v0", {"step_heights": []}, "step_heights"),
         ("SkillTree/CheetahSteps-v0", {"step_heights": [0.2], "num_steps": 2}, "num_steps"),
-        ("SkillTree/CheetahSteps-v0", {"num_steps": 0}, "num_steps"),
+        ("SkillTree/CheetahSteps-v0", {"num_steps": 0}, "num_steps must be an integer >= 1, got 0"),
+        ("SkillTree/CheetahSteps-v0", {"step_heights": [0.2], "num_steps": 0}, "num_steps"),
         ("SkillTree/CheetahSteps-v0", {"step_spacing": 0.0}, "step_spacing"),
         ("SkillTree/CheetahSteps-v0", {"step_height_range": (0.3, 0.1)}, "height_range high"),
         ("SkillTree/CheetahSteps-v0", {"step_height_range": (-0.3, 0.1)}, "height_range low"),
         ("SkillTree/CheetahWalk-v0", {"reward_mode": "fast"}, "unknown reward_mode 'fast'; allowed: 'dense'"),
         ("SkillTree/CheetahWalk-v0", {"terrain_scan": -1}, "terrain_scan must be an integer >= 0"),
-        ("SkillTree/CheetahWalk-v0", {"terrain_scan": 2.5}, "terrain_scan"),
         ("SkillTree/CheetahWalk-v0", {"terrain_scan_range": 0.0}, "terrain_scan_range"),
         ("SkillTree/CheetahWalk-v0", {"flip_angle": 200.0}, "flip_angle"),
         ("SkillTree/CheetahWalk-v0", {"ctrl_cost_weight": -1.0}, "ctrl_cost_weight"),
@@ -56,9 +56,26 @@ def test_bad_course_kwargs_raise_at_make(env_id, kwargs, match):
         gym.make(env_id, **kwargs)
 
 
-def test_non_numeric_values_raise_type_error():
-    with pytest.raises(TypeError, match="box_height must be a number"):
-        gym.make("SkillTree/CheetahBox-v0", box_height="high")
+@pytest.mark.parametrize(
+    ("env_id", "kwargs", "match"),
+    [
+        ("SkillTree/CheetahBox-v0", {"box_height": "high"}, "box_height must be a number"),
+        ("SkillTree/CheetahWalk-v0", {"terrain_scan": 2.5}, "terrain_scan must be an integer >= 0, got float"),
+        ("SkillTree/CheetahWalk-v0", {"terrain_scan": True}, "terrain_scan must be an integer"),
+        ("SkillTree/CheetahWalk-v0", {"frame_skip": 5.0}, "frame_skip must be an integer >= 1"),
+        ("SkillTree/CheetahWalk-v0", {"flip_angle": "90"}, "flip_angle must be a number"),
+        ("SkillTree/CheetahSteps-v0", {"num_steps": 2.0}, "num_steps must be an integer >= 1"),
+        ("SkillTree/CheetahSteps-v0", {"num_steps": 1.0, "step_heights": [0.2]}, "num_steps must be an integer"),
+        ("SkillTree/CheetahSteps-v0", {"step_heights": "0.2"}, "step_heights must be a list"),
+        ("SkillTree/CheetahSteps-v0", {"step_heights": [0.2, "0.3"]}, r"step_heights\[1\] must be a number"),
+    ],
+)
+def test_values_of_the_wrong_type_raise_type_error_at_make(env_id, kwargs, match):
+    with pytest.raises(TypeError, match=match):
+        gym.make(env_id, **kwargs)
+
+
+def test_non_numeric_obstacles_raise_type_error():
     with pytest.raises(TypeError, match=r"obstacles\[0\] must be a BoxObstacle or SlopeObstacle"):
         CheetahCourseEnv(obstacles=[{"x": 3.0}])
 

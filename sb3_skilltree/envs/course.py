@@ -6,7 +6,6 @@ import math
 import warnings
 from collections.abc import Sequence
 from typing import Any
-from xml.etree import ElementTree
 
 import mujoco
 import numpy as np
@@ -14,7 +13,9 @@ from gymnasium import utils
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
 from gymnasium.spaces import Box
 
-from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, TerrainProfile, check_number, obstacle_geoms, validate_course
+from sb3_skilltree.common.checks import check_choice, check_int, check_number
+from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
+from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, TerrainProfile, validate_course
 from sb3_skilltree.envs.rewards import CourseReward, RewardWeights, check_reward_mode
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
@@ -24,11 +25,6 @@ STAND_CLEARANCE = 0.3
 #: Largest torso pitch (degrees) that still counts as standing stably for ``reward_stand``.
 STAND_MAX_PITCH = 30.0
 
-#: The render camera added to the torso: a side view following the cheetah's centre of mass, looking slightly
-#: ahead and down so that the next obstacles are in frame. Used unless ``camera_id``/``camera_name`` is given.
-TRACKING_CAMERA = {"name": "course_track", "mode": "trackcom", "pos": "1.0 -4.5 0.5", "xyaxes": "1 0 0 0 0.25 1"}
-#: HalfCheetah-v5's settings for MuJoCo's free camera (``camera_id=-1``).
-FREE_CAMERA_CONFIG: dict[str, float | int] = {"distance": 4.0}
 UNSTABLE_MODES = ("terminate", "raise")
 
 
@@ -140,31 +136,25 @@ class CheetahCourseEnv(HalfCheetahEnv):
         exclude_current_positions_from_observation: bool = True,
         **kwargs: Any,
     ) -> None:
-        # Validate everything before MuJoCo sees it.
+        # Everything is validated, and the course laid out, before MuJoCo sees it.
         self._obstacles = validate_course(obstacles)
-        check_reward_mode(reward_mode)
-        if isinstance(terrain_scan, bool) or not isinstance(terrain_scan, int | np.integer) or terrain_scan < 0:
-            raise ValueError(f"terrain_scan must be an integer >= 0, got {terrain_scan!r}")
-        if isinstance(frame_skip, bool) or not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-        check_number("terrain_scan_range", terrain_scan_range, 0.0, math.inf, low_open=True)
-        check_number("flip_angle", flip_angle, 0.0, 180.0, low_open=True, high_open=False)
-        if finish_x is not None:
-            check_number("finish_x", finish_x, 0.0, math.inf, low_open=True)
-        for name, value in (
-            ("stand_bonus", stand_bonus),
-            ("jump_reward_weight", jump_reward_weight),
-            ("jump_zone", jump_zone),
-            ("clear_reward", clear_reward),
-            ("flip_penalty", flip_penalty),
-            ("ctrl_cost_weight", ctrl_cost_weight),
-            ("reset_noise_scale", reset_noise_scale),
-        ):
-            check_number(name, value, 0.0, math.inf)
-        check_number("forward_reward_weight", forward_reward_weight, -math.inf, math.inf, low_open=True)
-        if on_unstable not in UNSTABLE_MODES:
-            raise ValueError(f"on_unstable must be one of {UNSTABLE_MODES}, got {on_unstable!r}")
-
+        self._check_kwargs(
+            reward_mode=reward_mode,
+            terrain_scan=terrain_scan,
+            frame_skip=frame_skip,
+            terrain_scan_range=terrain_scan_range,
+            flip_angle=flip_angle,
+            finish_x=finish_x,
+            on_unstable=on_unstable,
+            forward_reward_weight=forward_reward_weight,
+            stand_bonus=stand_bonus,
+            jump_reward_weight=jump_reward_weight,
+            jump_zone=jump_zone,
+            clear_reward=clear_reward,
+            flip_penalty=flip_penalty,
+            ctrl_cost_weight=ctrl_cost_weight,
+            reset_noise_scale=reset_noise_scale,
+        )
         self._reward = CourseReward(reward_mode, RewardWeights(stand_bonus, jump_reward_weight, clear_reward, flip_penalty))
         self._reward_mode = reward_mode
         self._terminate_when_flipped = bool(terminate_when_flipped)
@@ -175,14 +165,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._finish_x = finish_x
         self._jump_zone = jump_zone
         self._on_unstable = on_unstable
-        self._profile = TerrainProfile(self._obstacles)
-        self._n_obstacles = len(self._obstacles)
-        self._ends = [obstacle.end for obstacle in self._obstacles]
-        self._starts = [obstacle.x for obstacle in self._obstacles]
-        # (course index, index among boxes) of each box whose height is drawn per episode
-        boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
-        self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
-        self._heights = [obstacle.max_height for obstacle in self._obstacles]
+        self._init_course_layout()
 
         HalfCheetahEnv.__init__(
             self,
@@ -193,7 +176,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
             ctrl_cost_weight=ctrl_cost_weight,
             reset_noise_scale=reset_noise_scale,
             exclude_current_positions_from_observation=exclude_current_positions_from_observation,
-            **self._camera_kwargs(kwargs),
+            **camera_kwargs(kwargs),
         )
         utils.EzPickle.__init__(
             self,
@@ -220,11 +203,59 @@ class CheetahCourseEnv(HalfCheetahEnv):
             exclude_current_positions_from_observation,
             **kwargs,
         )
-        self._dt = self.dt  # frame_skip and the timestep are fixed: cache the property off the hot path
-        self._half_dt = 0.5 * self._dt
+        self._init_terrain_scan()
+        self._init_simulation_handles()
+
+    @staticmethod
+    def _check_kwargs(
+        *,
+        reward_mode: Any,
+        terrain_scan: Any,
+        frame_skip: Any,
+        terrain_scan_range: Any,
+        flip_angle: Any,
+        finish_x: Any,
+        on_unstable: Any,
+        forward_reward_weight: Any,
+        **non_negative: Any,
+    ) -> None:
+        """Raise, naming the argument, unless every scalar argument is valid (TypeError: wrong type; ValueError: range).
+
+        :param non_negative: the weights and scales that must be finite and >= 0, by name
+        """
+        check_reward_mode(reward_mode)
+        check_int("terrain_scan", terrain_scan, low=0)
+        check_int("frame_skip", frame_skip, low=1)
+        check_number("terrain_scan_range", terrain_scan_range, 0.0, math.inf, low_open=True)
+        check_number("flip_angle", flip_angle, 0.0, 180.0, low_open=True, high_open=False)
+        if finish_x is not None:
+            check_number("finish_x", finish_x, 0.0, math.inf, low_open=True)
+        for name, value in non_negative.items():
+            check_number(name, value, 0.0, math.inf)
+        check_number("forward_reward_weight", forward_reward_weight, -math.inf, math.inf, low_open=True)
+        check_choice("on_unstable", on_unstable, UNSTABLE_MODES)
+
+    def _init_course_layout(self) -> None:
+        """The course's terrain profile, obstacle extents and the boxes whose height is drawn per episode."""
+        self._profile = TerrainProfile(self._obstacles)
+        self._n_obstacles = len(self._obstacles)
+        self._ends = [obstacle.end for obstacle in self._obstacles]
+        self._starts = [obstacle.x for obstacle in self._obstacles]
+        # (course index, index among boxes) of each box whose height is drawn per episode
+        boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
+        self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
+        self._heights = [obstacle.max_height for obstacle in self._obstacles]
+
+    def _init_terrain_scan(self) -> None:
+        """Extend HalfCheetah-v5's observation space by the terrain scan."""
         base_size = int(np.prod(self.observation_space.shape or (0,)))
         self.observation_space = Box(low=-np.inf, high=np.inf, shape=(base_size + self._terrain_scan,), dtype=np.float64)
         self.observation_structure["terrain_scan"] = self._terrain_scan
+
+    def _init_simulation_handles(self) -> None:
+        """Cached values and MuJoCo ids/views that step() and reset_model() read on the hot path."""
+        self._dt = self.dt  # frame_skip and the timestep are fixed: cache the property off the hot path
+        self._half_dt = 0.5 * self._dt
         torso = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self._torso_z0 = float(self.model.body_pos[max(torso, 1)][2])
         self._geom_ids = [
@@ -249,33 +280,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         """Terrain height (m) at ``x`` for the current episode's layout."""
         return self._profile(x)
 
-    @staticmethod
-    def _camera_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
-        if kwargs.get("camera_id") is None and kwargs.get("camera_name") is None:
-            return {**kwargs, "camera_name": TRACKING_CAMERA["name"]}
-        return kwargs
-
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        # Compile the cheetah's MJCF with a tracking camera on the torso and the course's geoms in a static body.
-        root = ElementTree.parse(self.fullpath).getroot()
-        worldbody = root.find("worldbody")
-        torso = root.find(".//body[@name='torso']")
-        if worldbody is None or torso is None:
-            raise ValueError(f"xml_file {self.fullpath!r} has no <worldbody> with a body named 'torso'")
-        ElementTree.SubElement(torso, "camera", TRACKING_CAMERA)
-        if not self._obstacles:
-            return self._compile(root)
-        # One static body holds the course: MuJoCo's broadphase then prunes it as a whole (as world-body geoms,
-        # which share the infinite floor's bounding box, every obstacle costs a narrowphase check per substep).
-        course = ElementTree.SubElement(worldbody, "body", {"name": "course", "pos": "0 0 0"})
-        course.extend(obstacle_geoms(self._obstacles))
-        return self._compile(root)
-
-    def _compile(self, root: ElementTree.Element) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        model = mujoco.MjModel.from_xml_string(ElementTree.tostring(root, encoding="unicode"))
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
-        return model, mujoco.MjData(model)
+        return compile_model(course_mjcf(self.fullpath, self._obstacles), self.width, self.height)
 
     def _get_obs(self) -> np.ndarray:
         if not self._terrain_scan:
