@@ -24,10 +24,11 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_skilltree.common.checks import check_int
 
 STATE = "checkpoint.json"
 MODEL = "model.zip"
@@ -56,12 +57,6 @@ class TrainingInterrupted(RuntimeError):
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes (ProcessPoolExecutor)
         return type(self), (self.num_timesteps, self.total_timesteps, self.checkpoint_dir, self.signum)
-
-
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 def read_checkpoint(checkpoint_dir: str | Path) -> dict[str, Any] | None:
@@ -247,11 +242,13 @@ def learn_resumable(
     :param extra_state: returns JSON-able state to save with each checkpoint (e.g. a step counter)
     :param restore_extra_state: called with that state when a checkpoint is loaded
     :return: the trained model
-    :raises ValueError: bad arguments, or a checkpoint from another algorithm or another ``total_timesteps``
+    :raises TypeError: ``total_timesteps`` or ``checkpoint_freq`` is not an integer
+    :raises ValueError: ``total_timesteps`` or ``checkpoint_freq`` < 1, or a checkpoint from another algorithm or
+        another ``total_timesteps``
     :raises TrainingInterrupted: on SIGINT/SIGTERM, after writing a checkpoint
     """
-    total_timesteps = _positive_int("total_timesteps", total_timesteps)
-    checkpoint_freq = _positive_int("checkpoint_freq", checkpoint_freq)
+    total_timesteps = check_int("total_timesteps", total_timesteps)
+    checkpoint_freq = check_int("checkpoint_freq", checkpoint_freq)
     directory = Path(checkpoint_dir)
     state = read_checkpoint(directory)
     if state is not None and state["total_timesteps"] != total_timesteps:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
+
+from sb3_skilltree.common.checks import check_number
 
 
 class ScaleReward(gym.RewardWrapper):
@@ -23,15 +24,14 @@ class ScaleReward(gym.RewardWrapper):
 
     :param env: Environment to wrap
     :param scale: Factor applied to each reward (finite and > 0, so the task's optimum is unchanged)
+    :raises TypeError: ``scale`` is not a number
+    :raises ValueError: ``scale`` is not finite and > 0
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0):
-        if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
-            raise TypeError(f"`scale` must be a number, got {type(scale).__name__}")
-        if not (math.isfinite(float(scale)) and scale > 0):
-            raise ValueError(f"`scale` must be finite and > 0, got {scale}")
+        scale = check_number("scale", scale, 0.0, math.inf, low_open=True)
         super().__init__(env)
-        self.scale: float = float(scale)
+        self.scale: float = scale
 
     def reward(self, reward: SupportsFloat) -> Any:
         """

@@ -251,21 +251,22 @@ def test_extra_state_must_be_json(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "error", "match"),
     [
-        (dict(total_timesteps=0), "total_timesteps must be a positive integer, got 0"),
-        (dict(total_timesteps=-5), "total_timesteps"),
-        (dict(total_timesteps=10.0), "total_timesteps"),
-        (dict(total_timesteps=True), "total_timesteps"),
-        (dict(checkpoint_freq=0), "checkpoint_freq must be a positive integer, got 0"),
-        (dict(checkpoint_freq=-1), "checkpoint_freq"),
+        (dict(total_timesteps=0), ValueError, "total_timesteps must be an integer >= 1, got 0"),
+        (dict(total_timesteps=-5), ValueError, "total_timesteps"),
+        (dict(total_timesteps=10.0), TypeError, "total_timesteps must be an integer >= 1, got float"),
+        (dict(total_timesteps=True), TypeError, "total_timesteps"),
+        (dict(checkpoint_freq=0), ValueError, "checkpoint_freq must be an integer >= 1, got 0"),
+        (dict(checkpoint_freq=-1), ValueError, "checkpoint_freq"),
+        (dict(checkpoint_freq="50"), TypeError, "checkpoint_freq"),
     ],
 )
-def test_bad_arguments_fail_before_building_a_model(tmp_path, kwargs, match):
+def test_bad_arguments_fail_before_building_a_model(tmp_path, kwargs, error, match):
     def factory():
         raise AssertionError("must not be called")
 
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(error, match=match):
         learn_resumable(factory, **{"total_timesteps": 100, "checkpoint_dir": tmp_path, **kwargs})
 
 

@@ -67,13 +67,13 @@ def test_monitor_inside_keeps_the_reported_returns_unscaled():
 
 @pytest.mark.parametrize("scale", [0, -0.5, math.nan, math.inf])
 def test_scale_must_be_finite_and_positive(scale):
-    with pytest.raises(ValueError, match="`scale` must be finite and > 0"):
+    with pytest.raises(ValueError, match=r"scale must be in \(0.0, inf\)"):
         ScaleReward(gym.make("Pendulum-v1"), scale=scale)
 
 
 @pytest.mark.parametrize("scale", ["0.1", True, None])
 def test_scale_must_be_a_number(scale):
-    with pytest.raises(TypeError, match="`scale` must be a number"):
+    with pytest.raises(TypeError, match="scale must be a number"):
         ScaleReward(gym.make("Pendulum-v1"), scale=scale)
 
 
