@@ -1,6 +1,6 @@
 import csv
 import json
-from dataclasses import replace
+from dataclasses import FrozenInstanceError, replace
 
 import numpy as np
 import pytest
@@ -14,7 +14,7 @@ from sb3_skilltree.experiments import (
     run_experiment,
     write_report,
 )
-from sb3_skilltree.experiments.runner import run_dir
+from sb3_skilltree.experiments.runner import RunJob, _job, run_dir
 from sb3_skilltree.hyperparams import HyperparameterError
 
 TINY = {"learning_starts": 100, "policy_kwargs": {"net_arch": [16, 16]}, "buffer_size": 2000}
@@ -135,8 +135,9 @@ def test_parallel_workers(tmp_path):
         ({"algorithm": "PPO"}, ValueError, "unknown algorithm 'PPO'"),
         ({"overrides": {"learning_startz": 5}}, HyperparameterError, "does not accept override 'learning_startz'"),
         ({"env_kwargs": {"reward_mode": "fast"}}, ValueError, "unknown reward_mode 'fast'"),
-        ({"steps": 0}, ValueError, "steps and option_steps must be >= 1"),
-        ({"option_steps": 0}, ValueError, "steps and option_steps must be >= 1"),
+        ({"steps": 0}, ValueError, "arm 'ddpg': steps must be an integer >= 1, got 0"),
+        ({"option_steps": 0}, ValueError, "option_steps must be an integer >= 1, got 0"),
+        ({"steps": 300.0}, TypeError, "steps must be an integer"),
         ({"steps": 100}, ValueError, "learning_starts=100 >= the budget of 100 steps"),
         ({"algorithm": "DQN", "skills": ("walk", "fly")}, ValueError, "no shipped skill 'fly'"),
     ],
@@ -151,6 +152,10 @@ def test_bad_arms_are_refused_before_training(tmp_path, arm_changes, error, matc
 def test_bad_seeds(tmp_path):
     with pytest.raises(ValueError, match="seeds"):
         check_experiment(tiny_experiment(), [], tmp_path)
+    with pytest.raises(ValueError, match=r"seeds\[1\] must be an integer >= 0, got -1"):
+        check_experiment(tiny_experiment(), [0, -1], tmp_path)
+    with pytest.raises(TypeError, match=r"seeds\[0\] must be an integer"):
+        check_experiment(tiny_experiment(), [1.0], tmp_path)
 
 
 def test_arm_seeds_and_longest_runs_first(tmp_path):
@@ -197,8 +202,10 @@ def test_repeated_seeds_or_arms_are_refused(tmp_path):
     arm = tiny_experiment().arms[0]
     with pytest.raises(ValueError, match="arm names must be present and unique"):
         check_experiment(tiny_experiment(arms=(arm, arm)), [0], tmp_path)
-    with pytest.raises(ValueError, match="eval_episodes must be an int >= 1"):
+    with pytest.raises(ValueError, match="experiment 'tiny': eval_episodes must be an integer >= 1, got 0"):
         check_experiment(tiny_experiment(eval_episodes=0), [0], tmp_path)
+    with pytest.raises(TypeError, match="eval_interval must be an integer"):
+        check_experiment(tiny_experiment(eval_interval=10.0), [0], tmp_path)
 
 
 def test_an_interrupted_run_with_another_budget_is_refused(tmp_path):
@@ -235,3 +242,15 @@ def test_truncated_evaluations_drop_later_and_half_written_rows(tmp_path):
         file.write("400,5,0,12.5")  # a kill in the middle of a row
     truncate_evaluations(path, after=250)
     assert [int(r["timesteps"]) for r in read_rows(path)] == [100, 200]
+
+
+def test_a_queued_job_is_skipped_after_an_interrupt():
+    class Stopped:
+        @staticmethod
+        def is_set():
+            return True
+
+    job = RunJob(tiny_experiment(), tiny_experiment().arms[0], 0, "runs", 100, False, slots=None, stop=Stopped())
+    assert _job(job) is None
+    with pytest.raises(FrozenInstanceError):
+        job.seed = 1  # type: ignore[misc]

@@ -16,7 +16,7 @@ import signal
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -26,7 +26,10 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_skilltree.experiments.configs import PRETRAINED, Arm, Experiment, skill_training_steps
+from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.common.paths import PRETRAINED
+from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.training import (
     EVAL_FIELDS,
     EvaluationCallback,
@@ -64,20 +67,55 @@ def arm_seeds(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None) -> 
     return list(arm.seeds if arm.seeds is not None else experiment.seeds)
 
 
+def _check_seeds(experiment: Experiment, seeds: Sequence[int] | None) -> None:
+    """The seeds asked for (or each arm's defaults): non-empty lists of distinct integers >= 0."""
+    for asked in [seeds] if seeds is not None else [experiment.seeds, *(a.seeds for a in experiment.arms if a.seeds)]:
+        if not asked:
+            raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {list(asked or [])}")
+        for i, seed in enumerate(asked):
+            check_int(f"seeds[{i}]", seed, low=0)
+        if len(set(asked)) != len(asked):
+            raise ValueError(f"seeds must not repeat (two processes would share a run folder), got {list(asked)}")
+
+
 def _check_numbers(experiment: Experiment) -> None:
+    """The evaluation counts are integers >= 1 and the arm names unique."""
     for name in ("eval_interval", "eval_episodes", "final_episodes"):
-        value = getattr(experiment, name)
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"experiment {experiment.name!r}: {name} must be an int >= 1, got {value!r}")
+        check_int(f"experiment {experiment.name!r}: {name}", getattr(experiment, name))
     names = [arm.name for arm in experiment.arms]
     if not names or len(set(names)) != len(names):
         raise ValueError(f"experiment {experiment.name!r}: arm names must be present and unique, got {names}")
 
 
+def _check_arm(experiment: Experiment, arm: Arm) -> None:
+    """A registered course that accepts the arm's kwargs, a known algorithm, budgets that learn, shipped skills."""
+    where = f"experiment {experiment.name!r}, arm {arm.name!r}"
+    if arm.course not in gym.registry:
+        skilltree = sorted(k for k in gym.registry if k.startswith("SkillTree/"))
+        raise ValueError(f"{where}: {arm.course!r} is not a registered environment; SkillTree IDs: {skilltree}")
+    if arm.algorithm not in KNOWN_ALGORITHMS:
+        raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(KNOWN_ALGORITHMS)}")
+    check_int(f"{where}: steps", arm.steps)
+    check_int(f"{where}: option_steps", arm.option_steps)
+    for kwargs in (arm.env_kwargs, arm.eval_kwargs):
+        try:
+            env = gym.make(arm.course, **kwargs)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{where}: bad course kwargs {kwargs}: {error}") from None
+        n_actions = None if arm.is_meta else int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
+        env.close()
+    _, _, kwargs = arm_setup(arm, n_actions, experiment.hyperparams_dir)
+    if int(kwargs.get("learning_starts", 0)) >= arm.steps:
+        raise ValueError(
+            f"{where}: learning_starts={kwargs['learning_starts']} >= the budget of {arm.steps} steps: it would never learn"
+        )
+    for name in arm.skills:
+        if not (PRETRAINED / f"{name}.skill.pt").is_file():
+            raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
+
+
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
     """A finished or interrupted run in the folder must have been asked for the same budget."""
-    from sb3_skilltree.checkpoint import read_checkpoint
-
     folder = run_dir(runs_dir, experiment, arm, seed)
     result = folder / RESULT
     if result.is_file():
@@ -99,43 +137,71 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     :param experiment: the experiment (with the arms to run)
     :param seeds: the seeds to run (None: each arm's defaults)
     :param runs_dir: root of all runs
-    :raises ValueError: no seeds or repeated ones, repeated arms, an unregistered course, an unknown algorithm, bad
-        env kwargs, a missing skill file, or a finished or interrupted run with a different budget
+    :raises TypeError: a seed, an evaluation count or a budget that is not an integer
+    :raises ValueError: no seeds, a negative or repeated one, a count or budget < 1, repeated arms, an unregistered
+        course, an unknown algorithm, bad env kwargs, a missing skill file, or a finished or interrupted run with a
+        different budget
     :raises HyperparameterError: a bad zoo entry or override (naming the file, key and allowed keys)
     """
-    for asked in [seeds] if seeds is not None else [experiment.seeds, *(a.seeds for a in experiment.arms if a.seeds)]:
-        if not asked or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in asked):
-            raise ValueError(f"seeds must be a non-empty list of non-negative ints, got {list(asked or [])}")
-        if len(set(asked)) != len(asked):
-            raise ValueError(f"seeds must not repeat (two processes would share a run folder), got {list(asked)}")
+    _check_seeds(experiment, seeds)
     _check_numbers(experiment)
     for arm in experiment.arms:
-        where = f"experiment {experiment.name!r}, arm {arm.name!r}"
-        if arm.course not in gym.registry:
-            skilltree = sorted(k for k in gym.registry if k.startswith("SkillTree/"))
-            raise ValueError(f"{where}: {arm.course!r} is not a registered environment; SkillTree IDs: {skilltree}")
-        if arm.algorithm not in KNOWN_ALGORITHMS:
-            raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(KNOWN_ALGORITHMS)}")
-        if arm.steps < 1 or arm.option_steps < 1:
-            raise ValueError(f"{where}: steps and option_steps must be >= 1, got {arm.steps} and {arm.option_steps}")
-        for kwargs in (arm.env_kwargs, arm.eval_kwargs):
-            try:
-                env = gym.make(arm.course, **kwargs)
-            except (TypeError, ValueError) as error:
-                raise ValueError(f"{where}: bad course kwargs {kwargs}: {error}") from None
-            n_actions = None if arm.is_meta else int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
-            env.close()
-        _, _, kwargs = arm_setup(arm, n_actions, experiment.hyperparams_dir)
-        if int(kwargs.get("learning_starts", 0)) >= arm.steps:
-            raise ValueError(
-                f"{where}: learning_starts={kwargs['learning_starts']} >= the budget of {arm.steps} steps: "
-                "it would never learn"
-            )
-        for name in arm.skills:
-            if not (PRETRAINED / f"{name}.skill.pt").is_file():
-                raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
+        _check_arm(experiment, arm)
         for seed in arm_seeds(experiment, arm, seeds):
             _check_run_folder(experiment, arm, seed, runs_dir)
+
+
+class _RunClock:
+    """The state a run's checkpoints carry besides the model: low-level steps, wall time and monitor lines.
+
+    :param context: the run
+    :param resume_state: the checkpoint's ``extra`` state (None for a fresh run)
+    """
+
+    def __init__(self, context: RunContext, resume_state: dict[str, Any] | None) -> None:
+        self.context = context
+        self._wall_before = float((resume_state or {}).get("wall_seconds", 0.0))
+        self._started = time.time()
+
+    def wall_seconds(self) -> float:
+        """Training time so far, over every resume."""
+        return self._wall_before + time.time() - self._started
+
+    def extra_state(self) -> dict[str, Any]:
+        """What :func:`~sb3_skilltree.checkpoint.learn_resumable` saves with each checkpoint."""
+        return {
+            "low_level_steps": self.context.counter.steps,
+            "wall_seconds": self.wall_seconds(),
+            "monitor_lines": self.context.monitor_lines(),
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Resume the low-level step count of a checkpoint."""
+        self.context.counter.steps = int(state.get("low_level_steps", 0))
+
+
+def _callbacks(
+    experiment: Experiment, arm: Arm, seed: int, context: RunContext, directory: Path, progress_bar: bool, position: int
+) -> list[BaseCallback]:
+    """The run's evaluation callback (every ``eval_interval`` low-level steps) and its progress bar."""
+    per_meta_step = arm.option_steps if arm.is_meta else 1  # intervals are given in low-level steps
+    evaluations = directory / "evaluations.csv"
+    callbacks: list[BaseCallback] = [
+        EvaluationCallback(context, max(1, experiment.eval_interval // per_meta_step), experiment.eval_episodes, evaluations)
+    ]
+    if progress_bar:
+        callbacks.append(ProgressCallback(f"{experiment.name}/{arm.name}/seed{seed}", arm.steps, position))
+    return callbacks
+
+
+def _finish(directory: Path, result: dict[str, Any]) -> None:
+    """Write ``result.json`` atomically, keep the final model and drop the checkpoint."""
+    temporary = directory / (RESULT + ".tmp")
+    temporary.write_text(json.dumps(result, indent=2))
+    os.replace(temporary, directory / RESULT)
+    # Finished: keep the final model, drop the checkpoint (its replay buffer is the bulk of a run's disk use).
+    os.replace(directory / "checkpoints" / "model.zip", directory / "model.zip")
+    shutil.rmtree(directory / "checkpoints")
 
 
 def run_one(
@@ -158,8 +224,6 @@ def run_one(
     :param position: line of the progress bar
     :return: the result (also in ``result.json``)
     """
-    from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
-
     directory = run_dir(runs_dir, experiment, arm, seed)
     if (directory / RESULT).is_file():
         return json.loads((directory / RESULT).read_text())
@@ -169,65 +233,72 @@ def run_one(
     resume_state = dict(checkpoint.get("extra", {})) if checkpoint else None
     truncate_evaluations(directory / "evaluations.csv", int(checkpoint["num_timesteps"]) if checkpoint else 0)
     context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir)
-    wall = [float((resume_state or {}).get("wall_seconds", 0.0)), time.time()]
-
-    def extra_state() -> dict[str, Any]:
-        return {
-            "low_level_steps": context.counter.steps,
-            "wall_seconds": wall[0] + time.time() - wall[1],
-            "monitor_lines": context.monitor_lines(),
-        }
-
-    def restore(state: dict[str, Any]) -> None:
-        context.counter.steps = int(state.get("low_level_steps", 0))
-
-    per_meta_step = arm.option_steps if arm.is_meta else 1  # intervals are given in low-level steps
-    callbacks: list[BaseCallback] = [
-        EvaluationCallback(
-            context, max(1, experiment.eval_interval // per_meta_step), experiment.eval_episodes, directory / "evaluations.csv"
-        )
-    ]
-    if progress_bar:
-        callbacks.append(ProgressCallback(f"{experiment.name}/{arm.name}/seed{seed}", arm.steps, position))
+    clock = _RunClock(context, resume_state)
+    per_meta_step = arm.option_steps if arm.is_meta else 1  # checkpoint_freq is given in low-level steps
     model = learn_resumable(
         context.make_model,
         arm.steps,
         directory / "checkpoints",
         checkpoint_freq=max(1, checkpoint_freq // per_meta_step),
-        callback=callbacks,
-        extra_state=extra_state,
-        restore_extra_state=restore,
+        callback=_callbacks(experiment, arm, seed, context, directory, progress_bar, position),
+        extra_state=clock.extra_state,
+        restore_extra_state=clock.restore,
     )
     rows = evaluation_rows(context.evaluate(model, experiment.final_episodes), model.num_timesteps, context.counter.steps)
     result = {
         "experiment": experiment.name,
         "arm": asdict(arm),
-        "seed": seed,
+        "seed": int(seed),
         "steps": arm.steps,
         "low_level_steps": context.counter.steps,
         "skill_training_steps": skill_training_steps(arm),
-        "wall_seconds": round(extra_state()["wall_seconds"], 1),
+        "wall_seconds": round(clock.wall_seconds(), 1),
         "final": {key: float(np.mean([row[key] for row in rows])) for key in EVAL_FIELDS[3:]},
         "episodes": rows,
     }
-    temporary = directory / (RESULT + ".tmp")
-    temporary.write_text(json.dumps(result, indent=2))
-    os.replace(temporary, directory / RESULT)
-    # Finished: keep the final model, drop the checkpoint (its replay buffer is the bulk of a run's disk use).
-    os.replace(directory / "checkpoints" / "model.zip", directory / "model.zip")
-    shutil.rmtree(directory / "checkpoints")
+    _finish(directory, result)
     return result
 
 
-def _job(args: tuple[Experiment, Arm, int, str, int, bool, Any, Any]) -> dict[str, Any] | None:
-    experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar, slots, stop = args
-    if stop.is_set():  # the pool hands out queued jobs even after an interrupt: skip them
+@dataclass(frozen=True)
+class RunJob:
+    """One (arm, seed) for a worker process of :func:`run_experiment`.
+
+    :param experiment: the experiment
+    :param arm: the arm
+    :param seed: the seed
+    :param runs_dir: root of all runs
+    :param checkpoint_freq: low-level steps between checkpoints
+    :param progress_bar: show a progress bar
+    :param slots: queue of free progress-bar lines (a manager proxy shared by the workers)
+    :param stop: event set on an interrupt (a manager proxy): queued jobs then return at once
+    """
+
+    experiment: Experiment
+    arm: Arm
+    seed: int
+    runs_dir: str
+    checkpoint_freq: int
+    progress_bar: bool
+    slots: Any
+    stop: Any
+
+
+def _job(job: RunJob) -> dict[str, Any] | None:
+    if job.stop.is_set():  # the pool hands out queued jobs even after an interrupt: skip them
         return None
-    position = slots.get()
+    position = job.slots.get()
     try:
-        return run_one(experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar, position)
+        return run_one(job.experiment, job.arm, job.seed, job.runs_dir, job.checkpoint_freq, job.progress_bar, position)
     finally:
-        slots.put(position)
+        job.slots.put(position)
+
+
+def _pending(experiment: Experiment, jobs: list[tuple[Arm, int]], runs_dir: str | Path) -> list[tuple[Arm, int]]:
+    """The (arm, seed) pairs without a ``result.json``, longest runs first (no core idles while one finishes alone)."""
+    todo = [(a, s) for a, s in jobs if not (run_dir(runs_dir, experiment, a, s) / RESULT).is_file()]
+    todo.sort(key=lambda job: -job[0].steps * (job[0].option_steps if job[0].is_meta else 1))
+    return todo
 
 
 def run_experiment(
@@ -253,9 +324,7 @@ def run_experiment(
     """
     check_experiment(experiment, seeds, runs_dir)
     jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(experiment, arm, seeds)]
-    todo = [(a, s) for a, s in jobs if not (run_dir(runs_dir, experiment, a, s) / RESULT).is_file()]
-    # Longest runs first, so no core idles at the end while one long run finishes alone.
-    todo.sort(key=lambda job: -job[0].steps * (job[0].option_steps if job[0].is_meta else 1))
+    todo = _pending(experiment, jobs, runs_dir)
     log(
         f"[{experiment.name}] {len(jobs)} runs, {len(jobs) - len(todo)} already done, under {Path(runs_dir) / experiment.name}"
     )
@@ -266,6 +335,18 @@ def run_experiment(
     elif todo:
         _run_pool(experiment, todo, runs_dir, workers, checkpoint_freq, progress_bar)
     return [json.loads((run_dir(runs_dir, experiment, a, s) / RESULT).read_text()) for a, s in jobs]
+
+
+def _stop_pool(pool: ProcessPoolExecutor, stop: Any) -> None:
+    """After an interrupt: running jobs checkpoint on SIGINT/SIGTERM and stop; queued ones see ``stop`` and return."""
+    stop.set()
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=600)
 
 
 def _run_pool(
@@ -286,20 +367,12 @@ def _run_pool(
         previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
         try:
             futures: list[Future] = [
-                pool.submit(_job, (experiment, a, s, str(runs_dir), checkpoint_freq, progress_bar, slots, stop))
+                pool.submit(_job, RunJob(experiment, a, s, str(runs_dir), checkpoint_freq, progress_bar, slots, stop))
                 for a, s in todo
             ]
             errors = [f.exception() for f in futures]
         except KeyboardInterrupt:
-            # Running jobs checkpoint on SIGINT/SIGTERM and stop; queued ones see `stop` and return at once.
-            stop.set()
-            processes = list(getattr(pool, "_processes", {}).values())
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in processes:
-                if process.is_alive():
-                    process.terminate()
-            for process in processes:
-                process.join(timeout=600)
+            _stop_pool(pool, stop)
             raise
         finally:
             signal.signal(signal.SIGTERM, previous)
