@@ -15,10 +15,10 @@ def test_list(capsys):
     [
         (["fly"], "unknown experiment 'fly'; allowed: walk, slope, jump, steps"),
         (["walk", "--arms", "ppo"], "experiment 'walk' has no arm 'ppo'"),
-        (["walk", "--steps", "0"], "--steps must be >= 1"),
-        (["walk", "--workers", "0"], "--workers must be >= 1"),
-        (["walk", "--checkpoint-freq", "0"], "--checkpoint-freq must be >= 1"),
-        (["walk", "--seeds", "-1"], "seeds must be a non-empty list of non-negative ints"),
+        (["walk", "--steps", "0"], "--steps must be an integer >= 1, got 0"),
+        (["walk", "--workers", "0"], "--workers must be an integer >= 1, got 0"),
+        (["walk", "--checkpoint-freq", "0"], "--checkpoint-freq must be an integer >= 1, got 0"),
+        (["walk", "--seeds", "-1"], "seeds[0] must be an integer >= 0, got -1"),
     ],
 )
 def test_bad_arguments_exit_2_before_training(tmp_path, capsys, argv, match):

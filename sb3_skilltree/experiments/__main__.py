@@ -18,6 +18,8 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 
+from sb3_skilltree.checkpoint import TrainingInterrupted
+from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.runner import check_experiment, run_experiment
@@ -59,21 +61,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.arms:
             experiment = replace(experiment, arms=tuple(experiment.arm(name) for name in args.arms))
         if args.steps is not None:
-            if args.steps < 1:
-                raise ValueError(f"--steps must be >= 1, got {args.steps}")
-            experiment = experiment.with_steps(args.steps)
-        if args.workers is not None and args.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {args.workers}")
-        if args.checkpoint_freq < 1:
-            raise ValueError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
+            experiment = experiment.with_steps(check_int("--steps", args.steps))
+        if args.workers is not None:
+            check_int("--workers", args.workers)
+        check_int("--checkpoint-freq", args.checkpoint_freq)
         seeds = args.seeds
         check_experiment(experiment, seeds, args.runs_dir)
-    except (ValueError, HyperparameterError) as error:
+    except (TypeError, ValueError, HyperparameterError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if not args.report_only:
-        from sb3_skilltree.checkpoint import TrainingInterrupted
-
         try:
             run_experiment(
                 experiment, seeds, args.runs_dir, args.workers, args.checkpoint_freq, progress_bar=not args.no_progress
