@@ -137,6 +137,11 @@ def _save(
 
 def _load(fresh: BaseAlgorithm, directory: Path, state: dict[str, Any]) -> BaseAlgorithm:
     """Re-create the checkpoint's model on ``fresh``'s env and device, with its replay buffer."""
+    if state["algorithm"] != type(fresh).__name__:
+        raise ValueError(
+            f"the checkpoint in {directory} was written by {state['algorithm']}, but model_factory builds "
+            f"{type(fresh).__name__}: pass a factory that builds {state['algorithm']}, or delete {directory} to start over"
+        )
     files = state["files"]
     paths = [directory / name for name in (files.get("model"), files.get("replay_buffer")) if name is not None]
     missing = [path.name for path in paths if not path.is_file()]
@@ -218,6 +223,15 @@ class _CheckpointCallback(BaseCallback):
             self._save(complete=True)
 
 
+def _callback_list(callback: MaybeCallback) -> list[BaseCallback]:
+    """``learn()``'s ``callback`` argument (None, a callback, a function or a list of callbacks) as a list."""
+    if callback is None:
+        return []
+    if isinstance(callback, list):
+        return list(callback)
+    return [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
+
+
 def learn_resumable(
     model_factory: Callable[[], BaseAlgorithm],
     total_timesteps: int,
@@ -261,12 +275,6 @@ def learn_resumable(
         if not isinstance(model, BaseAlgorithm):
             raise TypeError(f"model_factory must return an SB3 algorithm, got {type(model).__name__}")
         if state is not None:
-            if state["algorithm"] != type(model).__name__:
-                raise ValueError(
-                    f"the checkpoint in {directory} was written by {state['algorithm']}, but model_factory builds "
-                    f"{type(model).__name__}: pass a factory that builds {state['algorithm']}, or delete {directory} "
-                    "to start over"
-                )
             model = _load(model, directory, state)
             if restore_extra_state is not None:
                 restore_extra_state(dict(state["extra"]))
@@ -274,16 +282,10 @@ def learn_resumable(
                 return model
         if flag.signum is not None:  # a signal while building/loading: nothing new to save
             raise TrainingInterrupted(model.num_timesteps, total_timesteps, directory, flag.signum)
-        if callback is None:
-            callbacks: list[BaseCallback] = []
-        elif isinstance(callback, list):
-            callbacks = list(callback)
-        else:
-            callbacks = [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
         checkpoints = _CheckpointCallback(directory, total_timesteps, checkpoint_freq, flag, extra_state, model.num_timesteps)
         model.learn(
             total_timesteps - model.num_timesteps,
-            callback=CallbackList([*callbacks, checkpoints]),
+            callback=CallbackList([*_callback_list(callback), checkpoints]),
             reset_num_timesteps=state is None,
             progress_bar=progress_bar,
         )
