@@ -24,10 +24,11 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_skilltree.common.checks import check_int
 
 STATE = "checkpoint.json"
 MODEL = "model.zip"
@@ -56,12 +57,6 @@ class TrainingInterrupted(RuntimeError):
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes (ProcessPoolExecutor)
         return type(self), (self.num_timesteps, self.total_timesteps, self.checkpoint_dir, self.signum)
-
-
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 def read_checkpoint(checkpoint_dir: str | Path) -> dict[str, Any] | None:
@@ -142,6 +137,11 @@ def _save(
 
 def _load(fresh: BaseAlgorithm, directory: Path, state: dict[str, Any]) -> BaseAlgorithm:
     """Re-create the checkpoint's model on ``fresh``'s env and device, with its replay buffer."""
+    if state["algorithm"] != type(fresh).__name__:
+        raise ValueError(
+            f"the checkpoint in {directory} was written by {state['algorithm']}, but model_factory builds "
+            f"{type(fresh).__name__}: pass a factory that builds {state['algorithm']}, or delete {directory} to start over"
+        )
     files = state["files"]
     paths = [directory / name for name in (files.get("model"), files.get("replay_buffer")) if name is not None]
     missing = [path.name for path in paths if not path.is_file()]
@@ -223,6 +223,15 @@ class _CheckpointCallback(BaseCallback):
             self._save(complete=True)
 
 
+def _callback_list(callback: MaybeCallback) -> list[BaseCallback]:
+    """``learn()``'s ``callback`` argument (None, a callback, a function or a list of callbacks) as a list."""
+    if callback is None:
+        return []
+    if isinstance(callback, list):
+        return list(callback)
+    return [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
+
+
 def learn_resumable(
     model_factory: Callable[[], BaseAlgorithm],
     total_timesteps: int,
@@ -247,11 +256,13 @@ def learn_resumable(
     :param extra_state: returns JSON-able state to save with each checkpoint (e.g. a step counter)
     :param restore_extra_state: called with that state when a checkpoint is loaded
     :return: the trained model
-    :raises ValueError: bad arguments, or a checkpoint from another algorithm or another ``total_timesteps``
+    :raises TypeError: ``total_timesteps`` or ``checkpoint_freq`` is not an integer
+    :raises ValueError: ``total_timesteps`` or ``checkpoint_freq`` < 1, or a checkpoint from another algorithm or
+        another ``total_timesteps``
     :raises TrainingInterrupted: on SIGINT/SIGTERM, after writing a checkpoint
     """
-    total_timesteps = _positive_int("total_timesteps", total_timesteps)
-    checkpoint_freq = _positive_int("checkpoint_freq", checkpoint_freq)
+    total_timesteps = check_int("total_timesteps", total_timesteps)
+    checkpoint_freq = check_int("checkpoint_freq", checkpoint_freq)
     directory = Path(checkpoint_dir)
     state = read_checkpoint(directory)
     if state is not None and state["total_timesteps"] != total_timesteps:
@@ -264,12 +275,6 @@ def learn_resumable(
         if not isinstance(model, BaseAlgorithm):
             raise TypeError(f"model_factory must return an SB3 algorithm, got {type(model).__name__}")
         if state is not None:
-            if state["algorithm"] != type(model).__name__:
-                raise ValueError(
-                    f"the checkpoint in {directory} was written by {state['algorithm']}, but model_factory builds "
-                    f"{type(model).__name__}: pass a factory that builds {state['algorithm']}, or delete {directory} "
-                    "to start over"
-                )
             model = _load(model, directory, state)
             if restore_extra_state is not None:
                 restore_extra_state(dict(state["extra"]))
@@ -277,16 +282,10 @@ def learn_resumable(
                 return model
         if flag.signum is not None:  # a signal while building/loading: nothing new to save
             raise TrainingInterrupted(model.num_timesteps, total_timesteps, directory, flag.signum)
-        if callback is None:
-            callbacks: list[BaseCallback] = []
-        elif isinstance(callback, list):
-            callbacks = list(callback)
-        else:
-            callbacks = [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
         checkpoints = _CheckpointCallback(directory, total_timesteps, checkpoint_freq, flag, extra_state, model.num_timesteps)
         model.learn(
             total_timesteps - model.num_timesteps,
-            callback=CallbackList([*callbacks, checkpoints]),
+            callback=CallbackList([*_callback_list(callback), checkpoints]),
             reset_num_timesteps=state is None,
             progress_bar=progress_bar,
         )
