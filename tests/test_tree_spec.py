@@ -235,7 +235,7 @@ def test_shipped_specs_are_valid():
         if node.init_from is not None:  # fine-tuned from the model its init_from node's file was exported from
             source = read_skill_metadata(paths.pretrained_skill(node.init_from))["skill"]["metadata"]["source"]
             assert command["init_from"] == source, node.name
-        _, policy, kwargs = node_setup(node, n_actions=6)
+        _, policy, kwargs, _ = node_setup(node, n_actions=6)
         assert policy == "MlpPolicy" and kwargs["policy_kwargs"] == {"net_arch": command["net_arch"]}
         assert kwargs["learning_rate"] == command["learning_rate"] and kwargs["batch_size"] == 256
         assert np.allclose(kwargs["action_noise"]._sigma, command["noise_std"])
