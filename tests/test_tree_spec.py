@@ -172,6 +172,36 @@ def test_two_level_tree_and_hashes(tmp_path):
             "unknown key 'init_from' for a meta node",
         ),
         ("root: walk\nroots: [walk]\nnodes:" + LEAVES, "either 'root'"),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, start_from: walk}\n",
+            "start_from must be a mapping naming",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, start_from: {skill: run}}\n",
+            "start_from skill 'run' is not a node",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, start_from: {skill: walk, speed: 3}}\n",
+            "start_from: unknown key 'speed'",
+        ),
+        (
+            "root: x\nnodes:" + LEAVES + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5,\n"
+            "     start_from: {skill: walk, distance: [2, 1]}}\n",
+            "start_from: distance must have low <= high",
+        ),
+        (
+            "root: x\nnodes:"
+            + LEAVES
+            + "  p: {algorithm: ddpg, course: Pendulum-v1, steps: 5}\n"
+            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, start_from: {skill: p}}\n",
+            "child 'p' .* does not match its parent 'x'",
+        ),
         ("roots: []\nnodes:" + LEAVES, "non-empty list of node names"),
         (
             "root: walk\nnodes:" + LEAVES + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 1.5}\n",
@@ -239,3 +269,22 @@ def test_shipped_specs_are_valid():
         assert policy == "MlpPolicy" and kwargs["policy_kwargs"] == {"net_arch": command["net_arch"]}
         assert kwargs["learning_rate"] == command["learning_rate"] and kwargs["batch_size"] == 256
         assert np.allclose(kwargs["action_noise"]._sigma, command["noise_std"])
+
+
+def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):
+    text = (
+        "root: jumper\nnodes:"
+        + LEAVES
+        + "  jumper: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: walk,\n"
+        "           start_from: {skill: jump, distance: [0.5, 1.0], min_height: 0.4}}\n"
+    )
+    tree = load_tree_spec(write(tmp_path, text))
+    assert [node.name for node in tree.post_order()] == ["walk", "jump", "jumper"]
+    jumper = tree.nodes["jumper"]
+    assert jumper.start_from == "jump"
+    assert jumper.run_up == {"distance": [0.5, 1.0], "min_height": 0.4, "hand_back_past": 2.0, "max_steps": 100}
+    before = tree.node_hash("jumper")
+    changed = load_tree_spec(write(tmp_path, text.replace("steps: 100, env_kwargs", "steps: 99, env_kwargs")))
+    assert changed.node_hash("jumper") != before  # the run-up skill changed
+    moved = load_tree_spec(write(tmp_path, text.replace("distance: [0.5, 1.0]", "distance: [0.5, 1.5]")))
+    assert moved.node_hash("jumper") != before

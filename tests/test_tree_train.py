@@ -251,3 +251,29 @@ def test_the_v0_chain_builds_end_to_end_at_a_tiny_budget(tmp_path):
         skill = load_skill(export / name)
         assert skill.name == name.removesuffix(".skill.pt") and skill.algorithm == "DDPG"
         assert skill.predict(np.zeros(27), deterministic=True)[0].shape == (6,)
+
+
+def test_a_leaf_trains_from_the_run_up_of_another_skill(tmp_path):
+    th.set_num_threads(1)
+    (tmp_path / "leaf.yml").write_text(HYPERPARAMS)
+    (tmp_path / "tree.yml").write_text(
+        "root: jumper\nnodes:\n"
+        "  walk: {pretrained: walk}\n"
+        "  jumper: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 40, hyperparams: leaf.yml,\n"
+        "           env_kwargs: {box_height: 0.5, box_length: 0.5, box_x: 5.0, terminate_when_flipped: true},\n"
+        "           start_from: {skill: walk, distance: [0.5, 1.0], min_height: 0.4, max_steps: 10}}\n"
+    )
+    out = tmp_path / "out"
+    manifest = train_tree(load_tree_spec(tmp_path / "tree.yml"), out, progress_bar=False, log=lambda _: None, eval_episodes=1)
+    jumper = manifest["nodes"]["jumper"]
+    # Each 10-step episode starts after the walker's run-up of tens of steps: the budget counts both.
+    assert jumper["low_level_steps"] > 40 + 4 * 20
+    metadata = read_skill_metadata(out / jumper["file"])["skill"]["metadata"]
+    assert metadata["start_from"] == {
+        "skill": "walk",
+        "distance": [0.5, 1.0],
+        "min_height": 0.4,
+        "hand_back_past": 2.0,
+        "max_steps": 10,
+    }
+    assert metadata["evaluation"]["episodes"] == 1

@@ -21,6 +21,9 @@ Keys of a trained node:
   used, else its ``default``; ``overrides``: constructor kwargs replacing the file's;
 - ``steps``, ``seed``: the training budget (env steps; meta-steps for a meta-controller) and seed;
 - ``init_from``: another leaf of the same algorithm whose trained weights (and optimiser state) this leaf starts from;
+- ``start_from``: ``{skill: walk, distance: [0.5, 2.5], min_height: 0.45, hand_back_past: 2.0, max_steps: 100}``: every
+  training episode of this leaf starts where a hand-over would, after the node ``skill`` ran up to the next obstacle at
+  least ``min_height`` tall (:class:`~sb3_skilltree.options.run_up.RunUp`);
 - ``max_steps``: low-level steps this node runs when a parent picks it;
 - ``children``, ``option_steps``, ``include_last_skill``: a meta-controller's skills, the low-level steps per meta-step
   and whether a one-hot of the last skill is appended to its observation.
@@ -51,6 +54,7 @@ from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
 from sb3_skilltree.options import read_skill_metadata
+from sb3_skilltree.options.run_up import RunUpConfig
 from sb3_skilltree.options.skill_io import space_from_json
 
 LEAF_ALGORITHMS = ("ddpg", "td3", "sac", "naf")
@@ -58,7 +62,7 @@ META_ALGORITHMS = ("dqn",)
 TOP_KEYS = frozenset({"name", "root", "roots", "nodes", "description"})
 COMMON_KEYS = frozenset({"max_steps", "description"})
 TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams", "overrides", "steps", "seed"}
-LEAF_KEYS = TRAINED_KEYS | {"init_from"}
+LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
 META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill"}
 PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
 #: Constructor arguments that a spec never sets (the trainer does).
@@ -83,6 +87,8 @@ class NodeSpec:
     :param overrides: constructor kwargs that replace the hyperparameter file's
     :param init_from: the leaf whose trained model this leaf fine-tunes (``None``: trained from scratch)
     :param pretrained: a shipped skill file this node loads instead of training (an absolute path)
+    :param start_from: the node whose skill runs up to the obstacle before this leaf takes over (``None``: no run-up)
+    :param run_up: the run-up's :class:`~sb3_skilltree.options.run_up.RunUpConfig`, as a dict
     :param max_steps: how many low-level steps this node runs when a parent picks it
     :param children: child node names (meta-controllers only)
     :param option_steps: low-level steps per meta-step (meta-controllers only)
@@ -99,6 +105,8 @@ class NodeSpec:
     overrides: dict[str, Any] = field(default_factory=dict)
     init_from: str | None = None
     pretrained: str | None = None
+    start_from: str | None = None
+    run_up: dict[str, Any] = field(default_factory=dict)
     max_steps: int = 10
     children: tuple[str, ...] = ()
     option_steps: int = 10
@@ -162,21 +170,22 @@ class TreeSpec:
         node = self.nodes[name]
         content = asdict(node)
         content.pop("name")
-        for key in ("overrides", "init_from", "pretrained"):
+        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up"):
             if not content[key]:
                 content.pop(key)
         for key in ("hyperparams", "pretrained"):
             if content.get(key) is not None:
                 content[key] = hashlib.sha256(Path(content[key]).read_bytes()).hexdigest()
         content["children"] = [self.node_hash(child) for child in node.children]
-        if node.init_from is not None:
-            content["init_from"] = self.node_hash(node.init_from)
+        for key in ("init_from", "start_from"):
+            if getattr(node, key) is not None:
+                content[key] = self.node_hash(getattr(node, key))
         return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def dependencies(node: NodeSpec) -> tuple[str, ...]:
-    """The nodes that must be trained before ``node``: its children and the leaf it fine-tunes from."""
-    return (*node.children, *((node.init_from,) if node.init_from is not None else ()))
+    """The nodes that must be trained before ``node``: its children, the leaf it fine-tunes from and its run-up's skill."""
+    return (*node.children, *(name for name in (node.init_from, node.start_from) if name is not None))
 
 
 def _int(where: str, key: str, value: Any, low: int) -> int:
@@ -210,6 +219,19 @@ def _check_overrides(where: str, algorithm: str, overrides: Any) -> dict[str, An
         if key not in accepted:
             raise TreeSpecError(f"{where}: {algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}")
     return dict(overrides)
+
+
+def _start_from(where: str, raw: Any) -> tuple[str | None, dict[str, Any]]:
+    """The run-up's skill node and its checked :class:`RunUpConfig` (as a dict)."""
+    if raw is None:
+        return None, {}
+    if not isinstance(raw, Mapping) or not isinstance(raw.get("skill"), str):
+        raise TreeSpecError(f"{where}: start_from must be a mapping naming the run-up's skill node (skill: walk), got {raw!r}")
+    try:
+        config = RunUpConfig.from_mapping({key: value for key, value in raw.items() if key != "skill"})
+    except (TypeError, ValueError) as error:
+        raise TreeSpecError(f"{where}: start_from: {error}") from None
+    return raw["skill"], config.to_dict()
 
 
 def _pretrained_node(where: str, name: str, raw: Mapping[str, Any], base_dir: Path) -> NodeSpec:
@@ -277,6 +299,7 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
     init_from = raw.get("init_from")
     if init_from is not None and not isinstance(init_from, str):
         raise TreeSpecError(f"{where}: init_from must name a leaf node, got {init_from!r}")
+    start_from, run_up = _start_from(where, raw.get("start_from"))
     include_last_skill = raw.get("include_last_skill", False)
     if not isinstance(include_last_skill, bool):
         raise TreeSpecError(f"{where}: include_last_skill must be true or false, got {include_last_skill!r}")
@@ -290,6 +313,8 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
         hyperparams=hyperparams,
         overrides=_check_overrides(where, raw["algorithm"], raw.get("overrides") or {}),
         init_from=init_from,
+        start_from=start_from,
+        run_up=run_up,
         max_steps=_int(where, "max_steps", raw.get("max_steps", 10), 1),
         children=tuple(children),
         option_steps=_int(where, "option_steps", raw.get("option_steps", 10), 1),
@@ -305,6 +330,10 @@ def _check_graph(path: Path, roots: tuple[str, ...], nodes: dict[str, NodeSpec])
         for child in node.children:
             if child not in nodes:
                 raise TreeSpecError(f"{path}: node {node.name!r} has a missing child {child!r}; nodes: {sorted(nodes)}")
+        if node.start_from is not None and node.start_from not in nodes:
+            raise TreeSpecError(
+                f"{path}: node {node.name!r}: start_from skill {node.start_from!r} is not a node; nodes: {sorted(nodes)}"
+            )
         if node.init_from is not None:
             source = nodes.get(node.init_from)
             if source is None or not source.is_leaf or source.is_pretrained or source.algorithm != node.algorithm:
@@ -360,7 +389,7 @@ def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> None:
         spaces[name] = by_course[key]
     for node in nodes.values():
         parent_obs, parent_act = spaces[node.name]
-        for child_name in node.children:
+        for child_name in (*node.children, *((node.start_from,) if node.start_from else ())):
             child_obs, child_act = spaces[child_name]
             if child_obs != parent_obs or child_act != parent_act:
                 raise TreeSpecError(

@@ -32,6 +32,7 @@ from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate
 from sb3_skilltree.options import Skill, load_skill, save_skill
+from sb3_skilltree.options.run_up import RunUp, RunUpConfig
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
 
@@ -131,6 +132,7 @@ def train_node(
     checkpoint_dir: str | Path | None = None,
     checkpoint_freq: int = 10_000,
     init_from: str | Path | None = None,
+    run_up_skill: Skill | None = None,
 ) -> TrainedNode:
     """Train one node: a leaf on its course, or a DQN meta-controller over ``children`` (SMDP-exact).
 
@@ -142,6 +144,7 @@ def train_node(
     :param checkpoint_freq: training steps between checkpoints (meta-steps for a meta-controller)
     :param init_from: an SB3 ``.zip`` of the same algorithm whose parameters (networks and optimisers) a leaf starts
         from (``node.init_from``'s model)
+    :param run_up_skill: ``node.start_from``'s skill, which runs up to the obstacle at the start of every episode
     :return: the frozen skill, its model and the low-level env steps it took
     :raises TrainingInterrupted: on SIGINT/SIGTERM, after a checkpoint (with ``checkpoint_dir``)
     """
@@ -150,7 +153,7 @@ def train_node(
     counter = LowLevelStepCounter(gym.make(node.course, **node.env_kwargs))
     if node.is_leaf:
         setup = node_setup(node, n_actions=int(np.prod(counter.action_space.shape)))  # type: ignore[arg-type]
-        env: gym.Env = counter
+        env: gym.Env = with_run_up(counter, node, run_up_skill)
         kwargs = setup.kwargs
     else:
         setup = node_setup(node, n_actions=None)
@@ -170,15 +173,35 @@ def train_node(
     return TrainedNode(skill, model, counter.steps)
 
 
-def evaluate_skill(skill: Skill, node: NodeSpec, episodes: int) -> dict[str, Any]:
-    """Deterministic episodes of a skill on its own training course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).
+def with_run_up(env: gym.Env, node: NodeSpec, run_up_skill: Skill | None) -> gym.Env:
+    """``env`` inside the node's :class:`~sb3_skilltree.options.run_up.RunUp` when it has ``start_from``.
+
+    :param env: the node's course
+    :param node: its spec
+    :param run_up_skill: ``node.start_from``'s skill
+    :raises ValueError: a ``start_from`` without its skill, or a skill without a ``start_from``
+    """
+    if (node.start_from is None) != (run_up_skill is None):
+        raise ValueError(
+            f"node {node.name!r}: start_from is {node.start_from!r}, run-up skill "
+            f"{'None' if run_up_skill is None else repr(run_up_skill.name)}: give both or neither"
+        )
+    if run_up_skill is None:
+        return env
+    return RunUp(env, run_up_skill, RunUpConfig.from_mapping(node.run_up))
+
+
+def evaluate_skill(skill: Skill, node: NodeSpec, episodes: int, run_up_skill: Skill | None = None) -> dict[str, Any]:
+    """Deterministic episodes of a skill on its own training course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``), after
+    the run-up when the node has one.
 
     :param skill: the skill (a meta-skill acts as one low-level controller)
     :param node: its spec (course and kwargs)
     :param episodes: number of episodes
+    :param run_up_skill: ``node.start_from``'s skill
     :return: the figures stored in the skill file's ``evaluation`` metadata
     """
-    env = gym.make(node.course, **node.env_kwargs)
+    env = with_run_up(gym.make(node.course, **node.env_kwargs), node, run_up_skill)
 
     def predict(obs: np.ndarray) -> np.ndarray:
         return skill.predict(obs, deterministic=True)[0]
@@ -238,6 +261,7 @@ class _TreeRun:
         what = f"{node.algorithm} {kind} on {node.course} for {node.steps} steps (seed {node.seed}){tuned}{resume}"
         self.log(f"[{node.name}] training {what}")
         init_from = self.files(self.tree.nodes[node.init_from])[2] if node.init_from else None
+        run_up_skill = self.skills[node.start_from] if node.start_from else None
         start = time.time()
         try:
             trained = train_node(
@@ -247,6 +271,7 @@ class _TreeRun:
                 checkpoint_dir,
                 self.options["checkpoint_freq"],
                 init_from=init_from,
+                run_up_skill=run_up_skill,
             )
         except TrainingInterrupted as error:
             self.log(
@@ -267,8 +292,10 @@ class _TreeRun:
         }
         if node.init_from:
             metadata["init_from"] = node.init_from
+        if node.start_from:
+            metadata["start_from"] = {"skill": node.start_from, **node.run_up}
         if self.options["eval_episodes"]:
-            metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"])
+            metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"], run_up_skill)
         if node.is_leaf:
             trained.model.save(model_path)
         save_skill(trained.skill, path, **metadata)
