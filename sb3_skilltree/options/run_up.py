@@ -68,7 +68,8 @@ class RunUpConfig:
         unknown = sorted(set(raw) - allowed)
         if unknown:
             raise ValueError(f"unknown key {unknown[0]!r}; allowed: {sorted(allowed)}")
-        return cls(**{key: tuple(value) if key == "distance" else value for key, value in raw.items()})
+        values: dict[str, Any] = {key: tuple(value) if key == "distance" else value for key, value in raw.items()}
+        return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-able form (for spec hashes and skill metadata)."""
@@ -124,7 +125,7 @@ class RunUp(gym.Wrapper):
             distance = float(self._rng.uniform(*self.config.distance))
             self.skill.reset()
             run_up_steps, ended = 0, False
-            while float(info.get("x_position", self.env.unwrapped.data.qpos[0])) + NOSE_OFFSET < target[0] - distance:  # type: ignore[attr-defined]
+            while float(info["x_position"]) + NOSE_OFFSET < target[0] - distance:
                 action, _ = self.skill.predict(obs, deterministic=True)
                 obs, _, terminated, truncated, info = self.env.step(action)
                 run_up_steps += 1
