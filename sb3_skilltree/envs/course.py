@@ -2,20 +2,25 @@
 
 from __future__ import annotations
 
+import difflib
+import functools
+import inspect
 import math
+import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import utils
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from gymnasium.spaces import Box
 
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
 from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
-from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, TerrainProfile, validate_course
+from sb3_skilltree.envs.obstacles import BoxObstacle, LayoutDraw, Obstacle, ShuffledBoxes, TerrainProfile, validate_course
 from sb3_skilltree.envs.rewards import CourseReward, RewardWeights, check_reward_mode
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
@@ -39,6 +44,9 @@ class CheetahCourseEnv(HalfCheetahEnv):
     geoms with ``conaffinity="1"`` (HalfCheetah's own default is 0), so the cheetah collides with them, and
     they are drawn in renders. A box whose ``height`` is ``None`` gets a new height at every reset, drawn
     from its ``height_range`` with the env's seeded ``np_random`` (the geom is slid, not recompiled).
+    Instead of fixed obstacles, ``layout`` (a :class:`ShuffledBoxes`) lays a course of boxes out anew at every
+    reset, again with ``np_random`` only: a random order of its boxes, random gaps, heights and first-box
+    distance, and a finish line ``finish_distance`` past the last box (``finish_x`` then changes per episode).
 
     Sizes, for scale: the torso is 1.0 m long and rests ~0.57 m above the ground, the hips ~0.5 m. The
     registered courses use boxes 0.1--0.35 m tall (up to ~60 % of the hip height) and slopes rising ~0.7 m.
@@ -69,14 +77,19 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ``x_position``, ``x_velocity``; ``obstacles_cleared``: obstacles whose far end (a box's far face, a
     slope's top) the whole torso has passed *while not flipped*; ``flipped``: the torso pitch, wrapped to
     (-180, 180] degrees, exceeds ``flip_angle`` (the paper's Fig 8 failure: on its back); ``is_success``:
-    every obstacle cleared, past ``finish_x`` when set, and not flipped; ``simulation_unstable``.
-    Reset ``info`` also gives ``obstacle_heights``, this episode's obstacle tops.
+    every obstacle cleared, past ``finish_x`` when set, and not flipped; ``simulation_unstable``. With a
+    ``layout``, also ``{name}_cleared`` for each box kind (e.g. ``low_cleared``, ``tall_cleared``).
+    Reset ``info`` also describes this episode's course (as does :attr:`episode_layout`), every tuple in course
+    order (sorted by x): ``obstacle_x`` (near faces, m), ``obstacle_lengths`` (m, a slope's ramp),
+    ``obstacle_heights`` (tops, m), ``obstacle_kinds`` (``"box"``/``"slope"``, or a layout's kind names) and
+    ``finish_x`` (m, or ``None``).
 
     ## Starting State
     As HalfCheetah-v5: uniform noise of ``reset_noise_scale`` on ``qpos``, Gaussian on ``qvel``.
 
     ## Episode End
-    Truncation after 1000 steps (``max_episode_steps`` of the registration). Termination when flipped if
+    Truncation after ``max_episode_steps`` of the registration (1000 for the v0 courses) by Gymnasium's
+    ``TimeLimit``, and by the env itself after ``max_steps`` steps when set. Termination when flipped if
     ``terminate_when_flipped``, on success if ``terminate_on_success``, and when MuJoCo reports the
     simulation unstable (it resets the state on NaN/huge accelerations): with ``on_unstable="terminate"``
     the step ends the episode with zero reward, ``info["simulation_unstable"] = True`` and a
@@ -105,10 +118,15 @@ class CheetahCourseEnv(HalfCheetahEnv):
     :param ctrl_cost_weight: HalfCheetah-v5's control-cost weight, >= 0
     :param reset_noise_scale: HalfCheetah-v5's reset noise, >= 0
     :param exclude_current_positions_from_observation: as HalfCheetah-v5
+    :param layout: a :class:`ShuffledBoxes` course laid out anew at every reset, instead of ``obstacles``
+        (then ``obstacles`` must be empty and ``finish_x`` ``None``: the layout sets it per episode)
+    :param max_steps: truncate the episode (``truncated=True``) after this many steps, an integer >= 1;
+        ``None`` leaves the time limit to the registration's ``TimeLimit``
     :param kwargs: passed to ``MujocoEnv`` (``render_mode``, ``width``, ``height``, ``camera_name``, ...)
 
     ## Version History
     * v0: initial release.
+    * v1 courses (``CheetahSteps-v1``): per-episode ``layout``, ``max_steps``, the layout in reset ``info``.
     """
 
     def __init__(
@@ -134,10 +152,14 @@ class CheetahCourseEnv(HalfCheetahEnv):
         ctrl_cost_weight: float = 0.1,
         reset_noise_scale: float = 0.1,
         exclude_current_positions_from_observation: bool = True,
+        layout: ShuffledBoxes | None = None,
+        max_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
         # Everything is validated, and the course laid out, before MuJoCo sees it.
         self._obstacles = validate_course(obstacles)
+        self._check_layout(layout, self._obstacles, finish_x)
+        self._step_limit = sys.maxsize if max_steps is None else check_int("max_steps", max_steps, low=1)
         self._check_kwargs(
             reward_mode=reward_mode,
             terrain_scan=terrain_scan,
@@ -165,6 +187,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._finish_x = finish_x
         self._jump_zone = jump_zone
         self._on_unstable = on_unstable
+        self._layout = layout
         self._init_course_layout()
 
         HalfCheetahEnv.__init__(
@@ -201,6 +224,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
             ctrl_cost_weight,
             reset_noise_scale,
             exclude_current_positions_from_observation,
+            layout,
+            max_steps,
             **kwargs,
         )
         self._init_terrain_scan()
@@ -235,16 +260,53 @@ class CheetahCourseEnv(HalfCheetahEnv):
         check_number("forward_reward_weight", forward_reward_weight, -math.inf, math.inf, low_open=True)
         check_choice("on_unstable", on_unstable, UNSTABLE_MODES)
 
+    @staticmethod
+    def _check_layout(layout: Any, obstacles: Sequence[Obstacle], finish_x: Any) -> None:
+        """Raise unless ``layout`` is ``None`` or a :class:`ShuffledBoxes` given without obstacles and ``finish_x``."""
+        if layout is None:
+            return
+        if not isinstance(layout, ShuffledBoxes):
+            raise TypeError(f"layout must be a ShuffledBoxes or None, got {type(layout).__name__}")
+        if obstacles:
+            raise ValueError(f"layout and obstacles are mutually exclusive: got a layout and {len(obstacles)} obstacles")
+        if finish_x is not None:
+            raise ValueError(
+                f"finish_x must be None with a layout (it is drawn per episode, layout.finish_distance past the last box), "
+                f"got finish_x={finish_x!r}"
+            )
+
     def _init_course_layout(self) -> None:
         """The course's terrain profile, obstacle extents and the boxes whose height is drawn per episode."""
+        if self._layout is not None:  # before the first reset: the layout's nominal draw
+            nominal = self._layout.nominal()
+            self._obstacles = self._layout_obstacles(nominal)
+            self._finish_x = nominal.finish_x
         self._profile = TerrainProfile(self._obstacles)
         self._n_obstacles = len(self._obstacles)
         self._ends = [obstacle.end for obstacle in self._obstacles]
         self._starts = [obstacle.x for obstacle in self._obstacles]
-        # (course index, index among boxes) of each box whose height is drawn per episode
+        # (course index, index among boxes) of each box whose height is drawn per episode (a layout draws its own)
         boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
         self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
         self._heights = [obstacle.max_height for obstacle in self._obstacles]
+        if self._layout is None:
+            self._kinds = ["box" if isinstance(obstacle, BoxObstacle) else "slope" for obstacle in self._obstacles]
+            self._cleared_keys: list[str] = []
+            self._layout_cleared: dict[str, int] = {}
+        else:
+            self._random_boxes = []
+            self._kinds = [self._layout.boxes[j].name for j in nominal.order]
+            self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
+            self._layout_cleared = {f"{kind.name}_cleared": 0 for kind in self._layout.kinds}
+
+    def _layout_obstacles(self, draw: LayoutDraw) -> tuple[BoxObstacle, ...]:
+        """The box specs of a layout's draw, in course order (``height=None``: drawn per episode)."""
+        assert self._layout is not None
+        boxes = self._layout.boxes
+        return tuple(
+            BoxObstacle(start, None, boxes[j].length, boxes[j].height_range)
+            for start, j in zip(draw.starts.tolist(), draw.order.tolist(), strict=True)
+        )
 
     def _init_terrain_scan(self) -> None:
         """Extend HalfCheetah-v5's observation space by the terrain scan."""
@@ -261,7 +323,12 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._geom_ids = [
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{i}") for i in range(len(self._obstacles))
         ]
+        boxes = () if self._layout is None else self._layout.boxes
+        self._box_bodies = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"obstacle_{j}") for j in range(len(boxes))
+        ]
         self._cleared = 0
+        self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
         self._bad_state_warnings = self.data.warning.number[bad_first : bad_last + 1]
@@ -276,11 +343,35 @@ class CheetahCourseEnv(HalfCheetahEnv):
         """This episode's obstacle tops (m), in course order."""
         return tuple(self._heights)
 
+    @property
+    def finish_x(self) -> float | None:
+        """This episode's finish line (m), or ``None`` when success needs no finish line."""
+        return self._finish_x
+
+    @property
+    def layout(self) -> ShuffledBoxes | None:
+        """The per-episode layout spec, or ``None`` for a course of fixed obstacles."""
+        return self._layout
+
+    @property
+    def episode_layout(self) -> dict[str, Any]:
+        """This episode's course, as in reset ``info``: ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``,
+        ``obstacle_kinds`` (tuples in course order) and ``finish_x``."""
+        return {
+            "obstacle_x": tuple(self._starts),
+            "obstacle_lengths": tuple(end - start for start, end in zip(self._starts, self._ends, strict=True)),
+            "obstacle_heights": tuple(self._heights),
+            "obstacle_kinds": tuple(self._kinds),
+            "finish_x": self._finish_x,
+        }
+
     def terrain_height(self, x: np.ndarray | float) -> np.ndarray:
         """Terrain height (m) at ``x`` for the current episode's layout."""
         return self._profile(x)
 
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        if self._layout is not None:
+            return compile_model(course_mjcf(self.fullpath, (), self._layout), self.width, self.height)
         return compile_model(course_mjcf(self.fullpath, self._obstacles), self.width, self.height)
 
     def _get_obs(self) -> np.ndarray:
@@ -327,6 +418,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         if not flipped and self._cleared < self._n_obstacles:
             rear = x_position_after - TORSO_HALF_LENGTH
             while self._cleared < self._n_obstacles and rear > self._ends[self._cleared]:
+                if self._cleared_keys:
+                    self._layout_cleared[self._cleared_keys[self._cleared]] += 1
                 self._cleared += 1
                 newly_cleared += 1
         standing = self._reward_mode == "box_bonus" and not flipped and self._standing(x_position_after, pitch)
@@ -343,12 +436,15 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info["flipped"] = flipped
         info["is_success"] = success
         info["simulation_unstable"] = False
+        if self._layout_cleared:
+            info.update(self._layout_cleared)
         terminated = (self._terminate_when_flipped and flipped) or (self._terminate_on_success and success)
         observation = self._get_obs()
         if self.render_mode == "human":
             self.render()
-        # truncation=False: the time limit is the TimeLimit wrapper's job, as in HalfCheetah-v5.
-        return observation, reward, terminated, False, info
+        # Without max_steps the time limit is the TimeLimit wrapper's job, as in HalfCheetah-v5.
+        self._elapsed_steps += 1
+        return observation, reward, terminated, self._elapsed_steps >= self._step_limit, info
 
     def _standing(self, x_position: float, pitch: float) -> bool:
         top = float(self._profile(x_position))
@@ -368,6 +464,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info: dict[str, Any] = {"x_position": self.data.qpos[0], "x_velocity": 0.0}
         self._reward(0.0, 0.0, False, 0.0, 0, info)
         info.update(obstacles_cleared=self._cleared, flipped=False, is_success=False, simulation_unstable=True)
+        info.update(self._layout_cleared)
         return self._get_obs(), 0.0, True, False, info
 
     def reset_model(self) -> np.ndarray:
@@ -380,14 +477,64 @@ class CheetahCourseEnv(HalfCheetahEnv):
             self.model.geom_pos[self._geom_ids[i], 2] = height - obstacle.max_height / 2
             self._profile.set_box_heights(box_index, height)
             self._heights[i] = height
+        if self._layout is not None:
+            self._place_layout(self._layout.draw(self.np_random))
         self._cleared = 0
+        self._elapsed_steps = 0
         return super().reset_model()
+
+    def _place_layout(self, draw: LayoutDraw) -> None:
+        """Slide the layout's box bodies to ``draw`` and update the profile, extents, heights, kinds and finish line."""
+        assert self._layout is not None
+        boxes = self._layout.boxes
+        starts, ends, heights = draw.starts.tolist(), draw.ends.tolist(), draw.heights.tolist()
+        body_pos = self.model.body_pos
+        for i, j in enumerate(draw.order.tolist()):
+            kind = boxes[j]
+            # The geom sits at the body's origin, sized for the kind's tallest box: slide the body's centre.
+            body_pos[self._box_bodies[j], 0] = starts[i] + kind.length / 2
+            body_pos[self._box_bodies[j], 2] = heights[i] - kind.height_range[1] / 2
+            self._profile.set_box(i, starts[i], ends[i], heights[i])
+        self._obstacles = self._layout_obstacles(draw)
+        self._starts, self._ends, self._heights = starts, ends, heights
+        self._finish_x = draw.finish_x
+        self._kinds = [boxes[j].name for j in draw.order.tolist()]
+        self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
+        self._layout_cleared = dict.fromkeys(self._layout_cleared, 0)
 
     def _get_reset_info(self) -> dict[str, Any]:
         return {
             "x_position": self.data.qpos[0],
             "obstacles_cleared": 0,
+            **self._layout_cleared,
             "flipped": self._is_flipped(),
             "is_success": self._is_success(self._is_flipped()),
-            "obstacle_heights": self.obstacle_heights,
+            **self.episode_layout,
         }
+
+
+@functools.cache
+def course_kwarg_names() -> frozenset[str]:
+    """Every keyword argument :class:`CheetahCourseEnv` accepts: its own and the ``MujocoEnv`` ones it passes on."""
+    own = inspect.signature(CheetahCourseEnv.__init__).parameters
+    mujoco_env = inspect.signature(MujocoEnv.__init__).parameters
+    names = [name for name, parameter in {**mujoco_env, **own}.items() if parameter.kind is parameter.POSITIONAL_OR_KEYWORD]
+    return frozenset(names) - {"self", "model_path", "observation_space"}
+
+
+def check_course_kwargs(owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = ()) -> None:
+    """Raise ``ValueError`` naming the first keyword argument that is not a :class:`CheetahCourseEnv` argument.
+
+    :param owner: who received the arguments (a factory's name), for the message
+    :param kwargs: the keyword arguments to pass on to :class:`CheetahCourseEnv`
+    :param reserved: engine arguments the owner sets itself (also refused)
+    :raises ValueError: an unknown or reserved argument
+    """
+    allowed = course_kwarg_names() - set(reserved)
+    for name in kwargs:
+        if name in reserved:
+            raise ValueError(f"{owner} sets {name!r} itself: it is not an argument of this course")
+        if name not in allowed:
+            close = difflib.get_close_matches(name, sorted(allowed), n=3)
+            hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+            raise ValueError(f"{owner} got an unknown keyword argument {name!r}{hint}")

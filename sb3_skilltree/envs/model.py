@@ -8,7 +8,7 @@ from xml.etree import ElementTree
 
 import mujoco
 
-from sb3_skilltree.envs.obstacles import Obstacle, obstacle_geoms
+from sb3_skilltree.envs.obstacles import Obstacle, ShuffledBoxes, layout_bodies, obstacle_geoms
 
 #: The render camera added to the torso: a side view following the cheetah's centre of mass, looking slightly
 #: ahead and down so that the next obstacles are in frame. Used unless ``camera_id``/``camera_name`` is given.
@@ -27,11 +27,13 @@ def camera_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle]) -> ElementTree.Element:
+def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle], layout: ShuffledBoxes | None = None) -> ElementTree.Element:
     """The cheetah's MJCF with :data:`TRACKING_CAMERA` on the torso and the course's geoms in one static body.
 
     :param xml_path: the cheetah's MJCF file
     :param obstacles: the course (validated specs)
+    :param layout: a per-episode layout instead: one static body per box (:func:`layout_bodies`), added after
+        ``obstacles``
     :return: the root ``<mujoco>`` element
     :raises ValueError: the file has no ``<worldbody>`` with a body named ``torso``
     """
@@ -46,6 +48,8 @@ def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle]) -> ElementTree.Ele
         # which share the infinite floor's bounding box, every obstacle costs a narrowphase check per substep).
         course = ElementTree.SubElement(worldbody, "body", {"name": "course", "pos": "0 0 0"})
         course.extend(obstacle_geoms(obstacles))
+    if layout is not None:
+        worldbody.extend(layout_bodies(layout))
     return root
 
 

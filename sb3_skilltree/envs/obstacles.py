@@ -1,12 +1,15 @@
 """Obstacle specs for the HalfCheetah courses: validation, MJCF geoms and the analytic terrain profile.
 
 A course is data: an ordered list of :class:`BoxObstacle` and :class:`SlopeObstacle` laid along the
-x axis, measured from the torso's starting position (``x = 0``). The flat run-up before an obstacle is
-simply its ``x``. Everything the engine needs is derived from the specs:
+x axis, measured from the torso's starting position (``x = 0``), or a :class:`ShuffledBoxes` layout whose
+boxes are put in a new random order, spacing and heights at every reset. The flat run-up before an obstacle
+is simply its ``x``. Everything the engine needs is derived from the specs:
 
 * the MJCF ``<geom>`` elements inserted into the cheetah's world body (:func:`obstacle_geoms`);
 * the terrain height profile, a piecewise-linear function of x evaluated with ``np.interp``
-  (:class:`TerrainProfile`), which the terrain scan reads and the rewards use.
+  (:class:`TerrainProfile`), which the terrain scan reads and the rewards use;
+* for a :class:`ShuffledBoxes` layout, one MJCF ``<body>`` per box (:func:`layout_bodies`), slid into place at
+  every reset, and the episode's draw (:meth:`ShuffledBoxes.draw`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from sb3_skilltree.common.checks import check_number
+from sb3_skilltree.common.checks import check_int, check_number
 
 try:  # np.interp's compiled core, without the Python wrapper's argument handling (~1 us per call)
     from numpy._core.multiarray import interp as _compiled_interp
@@ -128,6 +131,151 @@ class SlopeObstacle:
 Obstacle = BoxObstacle | SlopeObstacle
 
 
+def check_range(
+    name: str, value: object, low: float, high: float, *, low_open: bool = True, high_open: bool = False
+) -> tuple[float, float]:
+    """Check a ``(low, high)`` pair of numbers inside the interval from ``low`` to ``high``, with low <= high.
+
+    :param name: the argument's name, for the message
+    :param value: the pair to check
+    :param low: lower bound of both numbers
+    :param high: upper bound of both numbers
+    :param low_open: exclude ``low`` itself
+    :param high_open: exclude ``high`` itself
+    :return: the pair as Python floats
+    :raises TypeError: not a sequence, or an element is not a number
+    :raises ValueError: not two elements, a number out of the interval, or low > high
+    """
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
+        raise TypeError(f"{name} must be a (low, high) pair of numbers, got {type(value).__name__} ({value!r})")
+    if len(value) != 2:
+        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}")
+    pair_low = check_number(f"{name} low", value[0], low, high, low_open=low_open, high_open=high_open)
+    pair_high = check_number(f"{name} high", value[1], low, high, low_open=low_open, high_open=high_open)
+    if pair_low > pair_high:
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+    return pair_low, pair_high
+
+
+@dataclass(frozen=True)
+class BoxKind:
+    """One kind of box in a :class:`ShuffledBoxes` layout: how many, how tall, how long.
+
+    :param name: the kind's name (a Python identifier, e.g. ``"low"``): reset ``info["obstacle_kinds"]`` names
+        each box's kind and step ``info[f"{name}_cleared"]`` counts the boxes of this kind cleared
+    :param count: number of boxes of this kind, >= 0
+    :param height_range: ``(low, high)`` range each box's top (m) is drawn from at every reset,
+        0 < low <= high <= ``MAX_HEIGHT``
+    :param length: length of each box along x (m), in (0, 100]
+    """
+
+    name: str
+    count: int
+    height_range: tuple[float, float]
+    length: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"box kind name must be a Python identifier such as 'low', got {self.name!r}")
+        check_int(f"box kind {self.name!r} count", self.count, low=0)
+        object.__setattr__(
+            self, "height_range", check_range(f"box kind {self.name!r} height_range", self.height_range, 0.0, MAX_HEIGHT)
+        )
+        check_number(f"box kind {self.name!r} length", self.length, 0.0, 100.0, low_open=True, high_open=False)
+
+
+@dataclass(frozen=True, eq=False)
+class LayoutDraw:
+    """One episode's draw of a :class:`ShuffledBoxes` layout; every array is in course order (sorted by x).
+
+    :param order: index (into :attr:`ShuffledBoxes.boxes`) of each box
+    :param starts: x of each box's near face (m)
+    :param ends: x of each box's far face (m)
+    :param heights: each box's top (m)
+    :param finish_x: x of the finish line (m): the last box's far face plus ``finish_distance``
+    """
+
+    order: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    heights: np.ndarray
+    finish_x: float
+
+
+@dataclass(frozen=True)
+class ShuffledBoxes:
+    """A course of boxes laid out anew at every reset: random order, gaps and heights, from the env's ``np_random``.
+
+    At each reset the boxes (``kinds[0].count`` boxes of the first kind, then the second kind's, ...) are put in a
+    uniformly random order; the flat ground between consecutive boxes is drawn from ``gap_range``, the distance
+    to the first box from ``first_box`` (when a range), and each box's top from its kind's ``height_range``.
+    The finish line is ``finish_distance`` past the last box's far face.
+
+    :param kinds: the box kinds, with distinct names and at least one box in all
+    :param gap_range: ``(low, high)`` flat ground (m) between consecutive boxes, 0 < low <= high
+    :param first_box: distance (m) from the start (torso centre at reset) to the first box's near face: a number,
+        or a ``(low, high)`` range drawn per episode; >= ``START_CLEARANCE``
+    :param finish_distance: distance (m) from the last box's far face to the finish line, >= 0
+    """
+
+    kinds: tuple[BoxKind, ...]
+    gap_range: tuple[float, float] = (3.0, 5.0)
+    first_box: float | tuple[float, float] = 3.0
+    finish_distance: float = 3.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.kinds, str) or not isinstance(self.kinds, Sequence):
+            raise TypeError(f"layout kinds must be a sequence of BoxKind, got {self.kinds!r}")
+        object.__setattr__(self, "kinds", tuple(self.kinds))
+        for i, kind in enumerate(self.kinds):
+            if not isinstance(kind, BoxKind):
+                raise TypeError(f"layout kinds[{i}] must be a BoxKind, got {type(kind).__name__}")
+        names = [kind.name for kind in self.kinds]
+        if len(set(names)) != len(names):
+            raise ValueError(f"layout kind names must be distinct, got {names}")
+        if not self.boxes:
+            raise ValueError(f"a layout needs at least one box, got counts {[kind.count for kind in self.kinds]}")
+        object.__setattr__(self, "gap_range", check_range("gap_range", self.gap_range, 0.0, math.inf, high_open=True))
+        if isinstance(self.first_box, Sequence):
+            first = check_range("first_box", self.first_box, START_CLEARANCE, math.inf, low_open=False, high_open=True)
+            object.__setattr__(self, "first_box", first)
+        else:
+            check_number("first_box", self.first_box, START_CLEARANCE, math.inf)
+        check_number("finish_distance", self.finish_distance, 0.0, math.inf)
+
+    @property
+    def boxes(self) -> tuple[BoxKind, ...]:
+        """The kind of each box, by box index (the kinds' boxes one after the other, in ``kinds`` order)."""
+        return tuple(kind for kind in self.kinds for _ in range(kind.count))
+
+    def nominal(self) -> LayoutDraw:
+        """The layout before any reset: boxes in index order, shortest gaps, nearest first box, tallest heights."""
+        boxes = self.boxes
+        first = self.first_box[0] if isinstance(self.first_box, tuple) else self.first_box
+        return self._place(np.arange(len(boxes)), np.full(len(boxes) - 1, self.gap_range[0]), float(first), None)
+
+    def draw(self, rng: np.random.Generator) -> LayoutDraw:
+        """Draw an episode's layout: the order, then the gaps, the first box's distance (when a range), the heights.
+
+        :param rng: the env's seeded ``np_random``
+        """
+        boxes = self.boxes
+        order = rng.permutation(len(boxes))
+        gaps = rng.uniform(self.gap_range[0], self.gap_range[1], len(boxes) - 1)
+        first = rng.uniform(*self.first_box) if isinstance(self.first_box, tuple) else self.first_box
+        lows, highs = np.array([kind.height_range for kind in boxes]).T
+        return self._place(order, gaps, float(first), rng.uniform(lows, highs))
+
+    def _place(self, order: np.ndarray, gaps: np.ndarray, first: float, heights: np.ndarray | None) -> LayoutDraw:
+        """Lay the boxes in ``order`` out from ``first`` with ``gaps``; ``heights`` by box index (``None``: tallest)."""
+        boxes = self.boxes
+        lengths = np.array([boxes[i].length for i in order])
+        starts = first + np.concatenate(([0.0], np.cumsum(lengths[:-1] + gaps)))
+        ends = starts + lengths
+        tops = np.array([kind.height_range[1] for kind in boxes]) if heights is None else heights
+        return LayoutDraw(order, starts, ends, tops[order], float(ends[-1]) + self.finish_distance)
+
+
 def _extent_end(obstacle: Obstacle) -> float:
     return obstacle.extent_end if isinstance(obstacle, SlopeObstacle) else obstacle.end
 
@@ -192,6 +340,26 @@ def obstacle_geoms(obstacles: Sequence[Obstacle]) -> list[ElementTree.Element]:
     return geoms
 
 
+def layout_bodies(layout: ShuffledBoxes) -> list[ElementTree.Element]:
+    """MJCF bodies of a :class:`ShuffledBoxes` layout: box ``j`` is geom ``obstacle_j`` in body ``obstacle_j``.
+
+    Each box is a static body of its own, placed at :meth:`ShuffledBoxes.nominal` and slid (``model.body_pos``)
+    at every reset; the geom is sized for its kind's tallest box. A body, not a geom in one shared course body:
+    MuJoCo's broad- and midphase bound each body's geoms in the body's frame at compile time, so a geom slid in x
+    out of its compiled place stops colliding (measured: a cheetah launched at a slid 1 m box ran through it).
+    """
+    nominal = layout.nominal()
+    bodies = []
+    for j, kind in enumerate(layout.boxes):
+        i = int(np.flatnonzero(nominal.order == j)[0])
+        half_z = kind.height_range[1] / 2
+        pos = f"{nominal.starts[i] + kind.length / 2:.10f} 0 {half_z:.10f}"
+        body = ElementTree.Element("body", {"name": f"obstacle_{j}", "pos": pos})
+        body.append(_geom(f"obstacle_{j}", (0.0, 0.0, 0.0), (kind.length / 2, half_z), BOX_RGBA))
+        bodies.append(body)
+    return bodies
+
+
 def _geom(name: str, pos: tuple[float, float, float], half_xz: tuple[float, float], rgba: str) -> ElementTree.Element:
     return ElementTree.Element(
         "geom",
@@ -238,6 +406,16 @@ class TerrainProfile:
         heights.append(0.0)
         self.xs = np.asarray(xs, dtype=np.float64)
         self.heights = np.asarray(heights, dtype=np.float64)
+
+    def set_box(self, box_index: int, x: float, end: float, height: float) -> None:
+        """Move the ``box_index``-th box (in course order among boxes) to span ``[x, end]`` with top ``height``.
+
+        The caller keeps the boxes in x order (moving every box of a course of boxes at once, as a reset does).
+        """
+        slot = self._box_slots[box_index]
+        self.xs[slot - 1] = self.xs[slot] = x
+        self.xs[slot + 1] = self.xs[slot + 2] = end
+        self.heights[slot] = self.heights[slot + 1] = height
 
     def set_box_heights(self, box_index: int, height: float) -> None:
         """Set the top of the ``box_index``-th box (in course order among boxes) to ``height``."""
