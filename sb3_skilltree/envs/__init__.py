@@ -3,8 +3,15 @@
 from gymnasium.envs.registration import register, registry
 
 from sb3_skilltree.envs.course import CheetahCourseEnv
-from sb3_skilltree.envs.courses import cheetah_box, cheetah_slope, cheetah_steps, cheetah_walk
-from sb3_skilltree.envs.obstacles import BoxObstacle, SlopeObstacle, TerrainProfile
+from sb3_skilltree.envs.courses import (
+    STEPS_V1_MAX_STEPS,
+    cheetah_box,
+    cheetah_slope,
+    cheetah_steps,
+    cheetah_steps_v1,
+    cheetah_walk,
+)
+from sb3_skilltree.envs.obstacles import BoxKind, BoxObstacle, ShuffledBoxes, SlopeObstacle, TerrainProfile
 from sb3_skilltree.envs.rewards import REWARD_MODES
 
 #: ID -> (entry point, default kwargs). Obstacle courses end the episode on a flip (the paper's Fig 8 failure).
@@ -17,22 +24,30 @@ COURSES: dict[str, tuple[str, dict]] = {
         {"run_up": 5.0, "terminate_when_flipped": True},
     ),
     "SkillTree/CheetahSteps-v0": ("sb3_skilltree.envs.courses:cheetah_steps", {"terminate_when_flipped": True}),
+    # terminate_when_flipped and terminate_on_success are the factory's defaults
+    "SkillTree/CheetahSteps-v1": ("sb3_skilltree.envs.courses:cheetah_steps_v1", {}),
 }
 COURSE_IDS = tuple(COURSES)
+#: ``max_episode_steps`` of each registration (the TimeLimit); 1000, as HalfCheetah-v5, unless listed here.
+MAX_EPISODE_STEPS: dict[str, int] = {"SkillTree/CheetahSteps-v1": STEPS_V1_MAX_STEPS}
 
 for _env_id, (_entry_point, _kwargs) in COURSES.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry_point, max_episode_steps=1000, kwargs=_kwargs)
+        register(id=_env_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS.get(_env_id, 1000), kwargs=_kwargs)
 
 __all__ = [
     "COURSE_IDS",
+    "MAX_EPISODE_STEPS",
     "REWARD_MODES",
+    "BoxKind",
     "BoxObstacle",
     "CheetahCourseEnv",
+    "ShuffledBoxes",
     "SlopeObstacle",
     "TerrainProfile",
     "cheetah_box",
     "cheetah_slope",
     "cheetah_steps",
+    "cheetah_steps_v1",
     "cheetah_walk",
 ]

@@ -11,11 +11,21 @@ from collections.abc import Sequence
 from typing import Any
 
 from sb3_skilltree.common.checks import check_int, check_number
-from sb3_skilltree.envs.course import CheetahCourseEnv
-from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacle, SlopeObstacle
+from sb3_skilltree.envs.course import CheetahCourseEnv, check_course_kwargs
+from sb3_skilltree.envs.obstacles import (
+    MAX_HEIGHT,
+    START_CLEARANCE,
+    BoxKind,
+    BoxObstacle,
+    ShuffledBoxes,
+    SlopeObstacle,
+    check_range,
+)
 
 #: How far (m) the walking course's finish line is: ``is_success`` on CheetahWalk means reaching it upright.
 WALK_FINISH_X = 25.0
+#: CheetahSteps-v1's step limit: the env truncates after it, and it is the registration's ``max_episode_steps``.
+STEPS_V1_MAX_STEPS = 250
 
 
 def cheetah_walk(finish_x: float | None = WALK_FINISH_X, **kwargs: Any) -> CheetahCourseEnv:
@@ -121,3 +131,97 @@ def _step_heights(step_heights: Sequence[float] | None, num_steps: int | None) -
     for i, height in enumerate(step_heights):
         check_number(f"step_heights[{i}]", height, 0.0, MAX_HEIGHT, low_open=True, high_open=False)
     return list(step_heights)
+
+
+def cheetah_steps_v1(
+    num_low: int = 2,
+    num_tall: int = 2,
+    low_height_range: tuple[float, float] = (0.10, 0.25),
+    tall_height_range: tuple[float, float] = (0.50, 0.65),
+    low_length: float = 1.0,
+    tall_length: float = 0.5,
+    gap_range: tuple[float, float] = (3.0, 5.0),
+    first_box: float | tuple[float, float] = 3.0,
+    finish_distance: float = 3.0,
+    max_steps: int = STEPS_V1_MAX_STEPS,
+    terminate_on_success: bool = True,
+    terminate_when_flipped: bool = True,
+    **kwargs: Any,
+) -> CheetahCourseEnv:
+    """Low and tall boxes in a new random order and spacing every episode, then a finish line: a course that needs a jump.
+
+    ``SkillTree/CheetahSteps-v1``. At every reset, with the env's seeded ``np_random`` only, the ``num_low`` low
+    and ``num_tall`` tall boxes are put in a uniformly random order, each box gets a height drawn from its
+    kind's range, and the flat ground between consecutive boxes is drawn from ``gap_range`` (with the defaults
+    the course is ~17--23 m long to the finish). A low box is one a runner crosses in stride; a tall one needs a
+    jump (or a slow scramble).
+
+    **Success** (``info["is_success"]``): the torso's centre crosses the finish line, ``finish_distance`` past the
+    last box's far face, upright (torso pitch within ``flip_angle``, 90 degrees by default), having cleared
+    every box while not flipped (a box is cleared once the rear of the torso, ``x_position - 0.5``, passed its
+    far face), within ``max_steps`` steps. Success ends the episode (``terminate_on_success``), so does a
+    flip (``terminate_when_flipped``); after ``max_steps`` steps the episode is truncated.
+
+    Why these heights and this step limit (measured with the shipped walker, ``pretrained/walk.skill.pt``, on
+    single 0.5 m-long boxes 8 m ahead, 12 episodes each): it crosses 0.30 m boxes in a median of 21 steps from
+    reaching them, but needs a median 125 steps for 0.45 m, 78 for 0.55 m (10/12 within 400 steps) and clears
+    0.65 m only 3/12 times (4 flips). A walker scrambles over tall boxes slowly: at ~4 m/s (~0.2 m per step) the
+    course takes ~110--130 steps, so 250 steps leave slack for clean jumps but not for long scrambles.
+
+    Reset ``info`` (and :attr:`CheetahCourseEnv.episode_layout`) gives the episode's layout in course order:
+    ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``, ``obstacle_kinds`` (``"low"``/``"tall"``) and
+    ``finish_x``; step ``info`` adds ``low_cleared`` and ``tall_cleared`` to the engine's metrics.
+
+    :param num_low: number of low boxes, an integer >= 0 (``num_low + num_tall`` >= 1)
+    :param num_tall: number of tall boxes, an integer >= 0
+    :param low_height_range: ``(low, high)`` heights (m) of the low boxes, 0 < low <= high <= 1,
+        with high below ``tall_height_range``'s low
+    :param tall_height_range: ``(low, high)`` heights (m) of the tall boxes, 0 < low <= high <= 1
+    :param low_length: length (m) of each low box, in (0, 100]
+    :param tall_length: length (m) of each tall box, in (0, 100]
+    :param gap_range: ``(low, high)`` flat ground (m) between consecutive boxes, 0 < low <= high
+    :param first_box: distance (m) from the start to the first box's near face, >= 1.0: a number, or a
+        ``(low, high)`` range drawn per episode
+    :param finish_distance: distance (m) from the last box's far face to the finish line, >= 0
+    :param max_steps: the step limit, an integer >= 1. The registration's ``TimeLimit`` is 250 steps: for a
+        longer limit through ``gymnasium.make``, pass ``max_episode_steps`` too (or ``max_episode_steps=-1``)
+    :param terminate_on_success: end the episode on success
+    :param terminate_when_flipped: end the episode when the cheetah flips
+    :param kwargs: the other :class:`CheetahCourseEnv` arguments (``reward_mode``, ``terrain_scan``,
+        ``render_mode``, HalfCheetah-v5's, ...); ``obstacles``, ``layout`` and ``finish_x`` are set by this course
+    :raises ValueError: an unknown keyword argument, or a value out of range (naming it)
+    :raises TypeError: a value of the wrong type (naming it)
+    """
+    check_course_kwargs("SkillTree/CheetahSteps-v1", kwargs, reserved=("obstacles", "layout", "finish_x"))
+    counts = check_int("num_low", num_low, low=0), check_int("num_tall", num_tall, low=0)
+    if sum(counts) == 0:
+        raise ValueError("num_low + num_tall must be >= 1: the course needs at least one box, got num_low=0, num_tall=0")
+    low_range = check_range("low_height_range", low_height_range, 0.0, MAX_HEIGHT)
+    tall_range = check_range("tall_height_range", tall_height_range, 0.0, MAX_HEIGHT)
+    if low_range[1] >= tall_range[0]:
+        raise ValueError(
+            f"low_height_range must stay below tall_height_range: its high {low_range[1]} reaches the tall low "
+            f"{tall_range[0]}; got low_height_range={low_height_range!r}, tall_height_range={tall_height_range!r}"
+        )
+    check_number("low_length", low_length, 0.0, 100.0, low_open=True, high_open=False)
+    check_number("tall_length", tall_length, 0.0, 100.0, low_open=True, high_open=False)
+    check_range("gap_range", gap_range, 0.0, math.inf, high_open=True)
+    if isinstance(first_box, Sequence):
+        check_range("first_box", first_box, START_CLEARANCE, math.inf, low_open=False, high_open=True)
+    else:
+        check_number("first_box", first_box, START_CLEARANCE, math.inf)
+    check_number("finish_distance", finish_distance, 0.0, math.inf)
+    check_int("max_steps", max_steps, low=1)
+    layout = ShuffledBoxes(
+        kinds=(BoxKind("low", counts[0], low_range, low_length), BoxKind("tall", counts[1], tall_range, tall_length)),
+        gap_range=tuple(gap_range),  # type: ignore[arg-type]
+        first_box=first_box if not isinstance(first_box, Sequence) else tuple(first_box),  # type: ignore[arg-type]
+        finish_distance=finish_distance,
+    )
+    return CheetahCourseEnv(
+        layout=layout,
+        max_steps=max_steps,
+        terminate_on_success=terminate_on_success,
+        terminate_when_flipped=terminate_when_flipped,
+        **kwargs,
+    )
