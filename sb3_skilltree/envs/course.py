@@ -281,10 +281,12 @@ class CheetahCourseEnv(HalfCheetahEnv):
             nominal = self._layout.nominal()
             self._obstacles = self._layout_obstacles(nominal)
             self._finish_x = nominal.finish_x
+        self._obstacles_stale = False
         self._profile = TerrainProfile(self._obstacles)
         self._n_obstacles = len(self._obstacles)
         self._ends = [obstacle.end for obstacle in self._obstacles]
         self._starts = [obstacle.x for obstacle in self._obstacles]
+        self._lengths = [obstacle.length for obstacle in self._obstacles]
         # (course index, index among boxes) of each box whose height is drawn per episode (a layout draws its own)
         boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
         self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
@@ -323,19 +325,65 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._geom_ids = [
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{i}") for i in range(len(self._obstacles))
         ]
-        boxes = () if self._layout is None else self._layout.boxes
-        self._box_bodies = [
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"obstacle_{j}") for j in range(len(boxes))
-        ]
+        self._box_geoms: list[int] = []
+        if self._layout is not None:
+            self._init_layout_handles(len(self._layout.boxes))
         self._cleared = 0
         self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
         self._bad_state_warnings = self.data.warning.number[bad_first : bad_last + 1]
 
+    def _init_layout_handles(self, n_boxes: int) -> None:
+        """The layout's box geoms and the course body's bounding-volume tree, children before parents.
+
+        MuJoCo bounds a body's geoms in a tree of boxes in the body's frame (``model.bvh_aabb``, used by the
+        broad- and midphase), computed at compile time: a geom slid out of its box stops colliding (measured: a
+        cheetah launched at a slid 1 m box ran through it). Each reset refits the tree (:meth:`_refit_course_bvh`).
+        """
+        model = self.model
+        self._box_geoms = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{j}") for j in range(n_boxes)]
+        if not np.all(model.geom_quat[self._box_geoms] == (1.0, 0.0, 0.0, 0.0)):
+            raise RuntimeError("layout box geoms must be axis-aligned")  # pragma: no cover - layout_geoms makes them so
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "course")
+        first, count = int(model.body_bvhadr[body]), int(model.body_bvhnum[body])
+        self._bvh_nodes = slice(first, first + count)
+        geoms = model.bvh_nodeid[self._bvh_nodes]
+        self._bvh_leaves = np.flatnonzero(geoms >= 0)  # node index in the body's tree -> geom
+        self._bvh_leaf_geoms = geoms[self._bvh_leaves]
+        self._bvh_leaf_half = model.geom_aabb[self._bvh_leaf_geoms, 3:]
+        # internal nodes, children before parents (the tree is stored parents first), with their children
+        self._bvh_internal = [
+            (node, [int(child) for child in model.bvh_child[first + node] if child >= 0])
+            for node in reversed(range(count))
+            if geoms[node] < 0
+        ]
+        self._bvh_low = np.empty((count, 3))
+        self._bvh_high = np.empty((count, 3))
+
+    def _refit_course_bvh(self) -> None:
+        """Recompute the course body's bounding boxes (centre, half-size) from its geoms' current places."""
+        model = self.model
+        low, high = self._bvh_low, self._bvh_high
+        centres = model.geom_pos[self._bvh_leaf_geoms] + model.geom_aabb[self._bvh_leaf_geoms, :3]
+        low[self._bvh_leaves] = centres - self._bvh_leaf_half
+        high[self._bvh_leaves] = centres + self._bvh_leaf_half
+        for node, children in self._bvh_internal:
+            low[node] = low[children[0]]
+            high[node] = high[children[0]]
+            for child in children[1:]:
+                np.minimum(low[node], low[child], out=low[node])
+                np.maximum(high[node], high[child], out=high[node])
+        aabb = model.bvh_aabb[self._bvh_nodes]  # a view
+        aabb[:, :3] = (low + high) / 2
+        aabb[:, 3:] = (high - low) / 2
+
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
         """The course's obstacle specs, sorted by x."""
+        if self._obstacles_stale:  # a layout's specs are built on demand, not at every reset
+            self._obstacles = self._layout_obstacles(self._draw)
+            self._obstacles_stale = False
         return self._obstacles
 
     @property
@@ -359,7 +407,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         ``obstacle_kinds`` (tuples in course order) and ``finish_x``."""
         return {
             "obstacle_x": tuple(self._starts),
-            "obstacle_lengths": tuple(end - start for start, end in zip(self._starts, self._ends, strict=True)),
+            "obstacle_lengths": tuple(self._lengths),
             "obstacle_heights": tuple(self._heights),
             "obstacle_kinds": tuple(self._kinds),
             "finish_x": self._finish_x,
@@ -390,7 +438,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
 
     def _is_success(self, flipped: bool) -> bool:
         return (
-            self._cleared == len(self._obstacles)
+            self._cleared == self._n_obstacles
             and not flipped
             and (self._finish_x is None or float(self.data.qpos[0]) >= self._finish_x)
         )
@@ -484,19 +532,22 @@ class CheetahCourseEnv(HalfCheetahEnv):
         return super().reset_model()
 
     def _place_layout(self, draw: LayoutDraw) -> None:
-        """Slide the layout's box bodies to ``draw`` and update the profile, extents, heights, kinds and finish line."""
+        """Slide the layout's box geoms to ``draw`` and update the profile, extents, heights, kinds and finish line."""
         assert self._layout is not None
         boxes = self._layout.boxes
         starts, ends, heights = draw.starts.tolist(), draw.ends.tolist(), draw.heights.tolist()
-        body_pos = self.model.body_pos
+        geom_pos = self.model.geom_pos
         for i, j in enumerate(draw.order.tolist()):
             kind = boxes[j]
-            # The geom sits at the body's origin, sized for the kind's tallest box: slide the body's centre.
-            body_pos[self._box_bodies[j], 0] = starts[i] + kind.length / 2
-            body_pos[self._box_bodies[j], 2] = heights[i] - kind.height_range[1] / 2
+            # Each geom is sized for its kind's tallest box: slide its centre (the top then lands at heights[i]).
+            geom_pos[self._box_geoms[j], 0] = starts[i] + kind.length / 2
+            geom_pos[self._box_geoms[j], 2] = heights[i] - kind.height_range[1] / 2
             self._profile.set_box(i, starts[i], ends[i], heights[i])
-        self._obstacles = self._layout_obstacles(draw)
+        self._refit_course_bvh()
+        self._draw = draw
+        self._obstacles_stale = True
         self._starts, self._ends, self._heights = starts, ends, heights
+        self._lengths = [boxes[j].length for j in draw.order.tolist()]
         self._finish_x = draw.finish_x
         self._kinds = [boxes[j].name for j in draw.order.tolist()]
         self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
@@ -522,12 +573,15 @@ def course_kwarg_names() -> frozenset[str]:
     return frozenset(names) - {"self", "model_path", "observation_space"}
 
 
-def check_course_kwargs(owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = ()) -> None:
+def check_course_kwargs(
+    owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = (), own: Collection[str] = ()
+) -> None:
     """Raise ``ValueError`` naming the first keyword argument that is not a :class:`CheetahCourseEnv` argument.
 
     :param owner: who received the arguments (a factory's name), for the message
     :param kwargs: the keyword arguments to pass on to :class:`CheetahCourseEnv`
     :param reserved: engine arguments the owner sets itself (also refused)
+    :param own: the owner's own argument names, offered (with the engine's) as corrections of a misspelt name
     :raises ValueError: an unknown or reserved argument
     """
     allowed = course_kwarg_names() - set(reserved)
@@ -535,6 +589,6 @@ def check_course_kwargs(owner: str, kwargs: Mapping[str, Any], reserved: Collect
         if name in reserved:
             raise ValueError(f"{owner} sets {name!r} itself: it is not an argument of this course")
         if name not in allowed:
-            close = difflib.get_close_matches(name, sorted(allowed), n=3)
+            close = difflib.get_close_matches(name, sorted(allowed | set(own)), n=3)
             hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
             raise ValueError(f"{owner} got an unknown keyword argument {name!r}{hint}")

@@ -8,7 +8,7 @@ from xml.etree import ElementTree
 
 import mujoco
 
-from sb3_skilltree.envs.obstacles import Obstacle, ShuffledBoxes, layout_bodies, obstacle_geoms
+from sb3_skilltree.envs.obstacles import Obstacle, ShuffledBoxes, layout_geoms, obstacle_geoms
 
 #: The render camera added to the torso: a side view following the cheetah's centre of mass, looking slightly
 #: ahead and down so that the next obstacles are in frame. Used unless ``camera_id``/``camera_name`` is given.
@@ -32,8 +32,7 @@ def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle], layout: ShuffledBo
 
     :param xml_path: the cheetah's MJCF file
     :param obstacles: the course (validated specs)
-    :param layout: a per-episode layout instead: one static body per box (:func:`layout_bodies`), added after
-        ``obstacles``
+    :param layout: a per-episode layout: its box geoms (:func:`layout_geoms`) join the course body after ``obstacles``
     :return: the root ``<mujoco>`` element
     :raises ValueError: the file has no ``<worldbody>`` with a body named ``torso``
     """
@@ -43,13 +42,13 @@ def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle], layout: ShuffledBo
     if worldbody is None or torso is None:
         raise ValueError(f"xml_file {xml_path!r} has no <worldbody> with a body named 'torso'")
     ElementTree.SubElement(torso, "camera", TRACKING_CAMERA)
-    if obstacles:
+    if obstacles or layout is not None:
         # One static body holds the course: MuJoCo's broadphase then prunes it as a whole (as world-body geoms,
         # which share the infinite floor's bounding box, every obstacle costs a narrowphase check per substep).
         course = ElementTree.SubElement(worldbody, "body", {"name": "course", "pos": "0 0 0"})
         course.extend(obstacle_geoms(obstacles))
-    if layout is not None:
-        worldbody.extend(layout_bodies(layout))
+        if layout is not None:
+            course.extend(layout_geoms(layout))
     return root
 
 

@@ -8,12 +8,13 @@ is simply its ``x``. Everything the engine needs is derived from the specs:
 * the MJCF ``<geom>`` elements inserted into the cheetah's world body (:func:`obstacle_geoms`);
 * the terrain height profile, a piecewise-linear function of x evaluated with ``np.interp``
   (:class:`TerrainProfile`), which the terrain scan reads and the rewards use;
-* for a :class:`ShuffledBoxes` layout, one MJCF ``<body>`` per box (:func:`layout_bodies`), slid into place at
-  every reset, and the episode's draw (:meth:`ShuffledBoxes.draw`).
+* for a :class:`ShuffledBoxes` layout, its box geoms (:func:`layout_geoms`), slid into place at every reset,
+  and the episode's draw (:meth:`ShuffledBoxes.draw`).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -243,10 +244,16 @@ class ShuffledBoxes:
             check_number("first_box", self.first_box, START_CLEARANCE, math.inf)
         check_number("finish_distance", self.finish_distance, 0.0, math.inf)
 
-    @property
+    @functools.cached_property
     def boxes(self) -> tuple[BoxKind, ...]:
         """The kind of each box, by box index (the kinds' boxes one after the other, in ``kinds`` order)."""
         return tuple(kind for kind in self.kinds for _ in range(kind.count))
+
+    @functools.cached_property
+    def _box_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Lowest heights, tallest heights and lengths, by box index (computed once: reset is a warm path)."""
+        lows, highs = np.array([kind.height_range for kind in self.boxes], dtype=np.float64).reshape(-1, 2).T
+        return lows, highs, np.array([kind.length for kind in self.boxes], dtype=np.float64)
 
     def nominal(self) -> LayoutDraw:
         """The layout before any reset: boxes in index order, shortest gaps, nearest first box, tallest heights."""
@@ -263,16 +270,16 @@ class ShuffledBoxes:
         order = rng.permutation(len(boxes))
         gaps = rng.uniform(self.gap_range[0], self.gap_range[1], len(boxes) - 1)
         first = rng.uniform(*self.first_box) if isinstance(self.first_box, tuple) else self.first_box
-        lows, highs = np.array([kind.height_range for kind in boxes]).T
+        lows, highs, _ = self._box_arrays
         return self._place(order, gaps, float(first), rng.uniform(lows, highs))
 
     def _place(self, order: np.ndarray, gaps: np.ndarray, first: float, heights: np.ndarray | None) -> LayoutDraw:
         """Lay the boxes in ``order`` out from ``first`` with ``gaps``; ``heights`` by box index (``None``: tallest)."""
-        boxes = self.boxes
-        lengths = np.array([boxes[i].length for i in order])
+        _, highs, box_lengths = self._box_arrays
+        lengths = box_lengths[order]
         starts = first + np.concatenate(([0.0], np.cumsum(lengths[:-1] + gaps)))
         ends = starts + lengths
-        tops = np.array([kind.height_range[1] for kind in boxes]) if heights is None else heights
+        tops = highs if heights is None else heights
         return LayoutDraw(order, starts, ends, tops[order], float(ends[-1]) + self.finish_distance)
 
 
@@ -340,24 +347,21 @@ def obstacle_geoms(obstacles: Sequence[Obstacle]) -> list[ElementTree.Element]:
     return geoms
 
 
-def layout_bodies(layout: ShuffledBoxes) -> list[ElementTree.Element]:
-    """MJCF bodies of a :class:`ShuffledBoxes` layout: box ``j`` is geom ``obstacle_j`` in body ``obstacle_j``.
+def layout_geoms(layout: ShuffledBoxes) -> list[ElementTree.Element]:
+    """MJCF ``<geom>`` elements of a :class:`ShuffledBoxes` layout at its :meth:`~ShuffledBoxes.nominal` place.
 
-    Each box is a static body of its own, placed at :meth:`ShuffledBoxes.nominal` and slid (``model.body_pos``)
-    at every reset; the geom is sized for its kind's tallest box. A body, not a geom in one shared course body:
-    MuJoCo's broad- and midphase bound each body's geoms in the body's frame at compile time, so a geom slid in x
-    out of its compiled place stops colliding (measured: a cheetah launched at a slid 1 m box ran through it).
+    Box ``j`` (by box index) is named ``obstacle_j`` and sized for its kind's length and tallest height; the
+    engine slides it in x and z at every reset (``model.geom_pos``) and refits the course body's bounding volumes.
     """
     nominal = layout.nominal()
-    bodies = []
+    geoms = []
     for j, kind in enumerate(layout.boxes):
         i = int(np.flatnonzero(nominal.order == j)[0])
         half_z = kind.height_range[1] / 2
-        pos = f"{nominal.starts[i] + kind.length / 2:.10f} 0 {half_z:.10f}"
-        body = ElementTree.Element("body", {"name": f"obstacle_{j}", "pos": pos})
-        body.append(_geom(f"obstacle_{j}", (0.0, 0.0, 0.0), (kind.length / 2, half_z), BOX_RGBA))
-        bodies.append(body)
-    return bodies
+        geoms.append(
+            _geom(f"obstacle_{j}", (nominal.starts[i] + kind.length / 2, 0.0, half_z), (kind.length / 2, half_z), BOX_RGBA)
+        )
+    return geoms
 
 
 def _geom(name: str, pos: tuple[float, float, float], half_xz: tuple[float, float], rgba: str) -> ElementTree.Element:
