@@ -1,5 +1,7 @@
 """HalfCheetah skill courses as registered Gymnasium environments (registered on ``import sb3_skilltree``)."""
 
+import warnings
+
 from gymnasium.envs.registration import register, registry
 
 from sb3_skilltree.envs.course import CheetahCourseEnv
@@ -30,6 +32,10 @@ COURSES: dict[str, tuple[str, dict]] = {
 COURSE_IDS = tuple(COURSES)
 #: ``max_episode_steps`` of each registration (the TimeLimit); 1000, as HalfCheetah-v5, unless listed here.
 MAX_EPISODE_STEPS: dict[str, int] = {"SkillTree/CheetahSteps-v1": STEPS_V1_MAX_STEPS}
+
+# CheetahSteps-v1 is another task, not an upgrade of v0 (the paper's course): Gymnasium would tell every v0 user
+# to "consider upgrading to version v1".
+warnings.filterwarnings("ignore", message=r".*SkillTree/CheetahSteps-v0 is out of date", category=DeprecationWarning)
 
 for _env_id, (_entry_point, _kwargs) in COURSES.items():
     if _env_id not in registry:

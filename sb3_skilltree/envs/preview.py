@@ -27,8 +27,11 @@ def course_facts(env_id: str, seed: int = 0, **kwargs: Any) -> dict[str, Any]:
         if not isinstance(course, CheetahCourseEnv):
             raise TypeError(f"{env_id} is not a course (its env is {type(course).__name__})")
         obstacles = []
-        for obstacle, height in zip(course.obstacles, info["obstacle_heights"], strict=True):
+        layout_kinds = info["obstacle_kinds"] if course.layout is not None else [None] * len(course.obstacles)
+        for obstacle, height, layout_kind in zip(course.obstacles, info["obstacle_heights"], layout_kinds, strict=True):
             kind = "box" if isinstance(obstacle, BoxObstacle) else f"slope {obstacle.angle:g} deg"
+            if layout_kind is not None:  # a per-episode layout: its kind name, and the order changes per episode too
+                kind = f"{layout_kind} box"
             drawn = isinstance(obstacle, BoxObstacle) and obstacle.height is None
             obstacles.append(
                 {"kind": kind, "x": obstacle.x, "end": obstacle.end, "height": height, "drawn_per_episode": drawn}
