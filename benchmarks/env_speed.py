@@ -7,6 +7,10 @@ the same pre-drawn random actions, resetting on episode end, in a freshly shuffl
 process's CPU time, so other processes on a busy machine disturb it less. The ratio per course is the
 median over rounds of (course steps/s) / (HalfCheetah-v5 steps/s in the same round), with its
 interquartile range.
+
+Courses run with ``terminate_when_flipped=False`` (and CheetahSteps-v1 also without success termination and with
+1000-step episodes), so that every env has HalfCheetah-v5's episode structure; the extra row
+``CheetahSteps-v1 (250-step episodes)`` is v1 as registered, apart from flips, to show the cost of its resets.
 """
 
 from __future__ import annotations
@@ -22,6 +26,25 @@ import sb3_skilltree
 from sb3_skilltree.envs import COURSE_IDS
 
 REFERENCE = "HalfCheetah-v5"
+STEPS_V1 = "SkillTree/CheetahSteps-v1"
+#: Courses that end episodes on a flip would reset more often than HalfCheetah-v5 (and steps right after a reset,
+#: cheetah in the air, are cheaper): compare the same episode structure.
+SAME_EPISODES: dict[str, object] = {"terminate_when_flipped": False}
+V1_SAME_EPISODES: dict[str, object] = {
+    **SAME_EPISODES,
+    "terminate_on_success": False,
+    "max_steps": 1000,
+    "max_episode_steps": 1000,
+}
+
+
+def benchmarked_envs() -> dict[str, tuple[str, dict[str, object]]]:
+    """Row label -> (env ID, ``gymnasium.make`` kwargs)."""
+    envs: dict[str, tuple[str, dict[str, object]]] = {REFERENCE: (REFERENCE, {})}
+    for env_id in COURSE_IDS:
+        envs[env_id] = (env_id, V1_SAME_EPISODES if env_id == STEPS_V1 else SAME_EPISODES)
+    envs[f"{STEPS_V1} (250-step episodes)"] = (STEPS_V1, SAME_EPISODES)
+    return envs
 
 
 def steps_per_second(env: gym.Env, actions: np.ndarray) -> float:
@@ -39,10 +62,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=40, help="interleaved rounds")
     args = parser.parse_args()
 
-    ids = [REFERENCE, *COURSE_IDS]
-    # Courses that end episodes on a flip would reset more often than HalfCheetah-v5 (and steps right after a
-    # reset, cheetah in the air, are cheaper): compare the same episode structure.
-    envs = {env_id: gym.make(env_id, **({} if env_id == REFERENCE else {"terminate_when_flipped": False})) for env_id in ids}
+    specs = benchmarked_envs()
+    ids = list(specs)
+    envs = {label: gym.make(env_id, **kwargs) for label, (env_id, kwargs) in specs.items()}  # type: ignore[arg-type]
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(args.steps, 6)).astype(np.float32)
     for env in envs.values():

@@ -6,6 +6,7 @@ Every factory accepts all :class:`~sb3_skilltree.envs.course.CheetahCourseEnv` k
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -153,8 +154,8 @@ def cheetah_steps_v1(
     ``SkillTree/CheetahSteps-v1``. At every reset, with the env's seeded ``np_random`` only, the ``num_low`` low
     and ``num_tall`` tall boxes are put in a uniformly random order, each box gets a height drawn from its
     kind's range, and the flat ground between consecutive boxes is drawn from ``gap_range`` (with the defaults
-    the course is ~17--23 m long to the finish). A low box is one a runner crosses in stride; a tall one needs a
-    jump (or a slow scramble).
+    the finish line is 18--24 m from the start, 21 m on average). A low box is one a runner crosses in
+    stride; a tall one needs a jump (or a slow scramble).
 
     **Success** (``info["is_success"]``): the torso's centre crosses the finish line, ``finish_distance`` past the
     last box's far face, upright (torso pitch within ``flip_angle``, 90 degrees by default), having cleared
@@ -192,7 +193,8 @@ def cheetah_steps_v1(
     :raises ValueError: an unknown keyword argument, or a value out of range (naming it)
     :raises TypeError: a value of the wrong type (naming it)
     """
-    check_course_kwargs("SkillTree/CheetahSteps-v1", kwargs, reserved=("obstacles", "layout", "finish_x"))
+    own = [name for name in inspect.signature(cheetah_steps_v1).parameters if name != "kwargs"]
+    check_course_kwargs("SkillTree/CheetahSteps-v1", kwargs, reserved=("obstacles", "layout", "finish_x"), own=own)
     counts = check_int("num_low", num_low, low=0), check_int("num_tall", num_tall, low=0)
     if sum(counts) == 0:
         raise ValueError("num_low + num_tall must be >= 1: the course needs at least one box, got num_low=0, num_tall=0")
