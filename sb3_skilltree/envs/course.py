@@ -2,20 +2,25 @@
 
 from __future__ import annotations
 
+import difflib
+import functools
+import inspect
 import math
+import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import utils
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from gymnasium.spaces import Box
 
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
 from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
-from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, TerrainProfile, validate_course
+from sb3_skilltree.envs.obstacles import BoxObstacle, LayoutDraw, Obstacle, ShuffledBoxes, TerrainProfile, validate_course
 from sb3_skilltree.envs.rewards import CourseReward, RewardWeights, check_reward_mode
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
@@ -39,6 +44,9 @@ class CheetahCourseEnv(HalfCheetahEnv):
     geoms with ``conaffinity="1"`` (HalfCheetah's own default is 0), so the cheetah collides with them, and
     they are drawn in renders. A box whose ``height`` is ``None`` gets a new height at every reset, drawn
     from its ``height_range`` with the env's seeded ``np_random`` (the geom is slid, not recompiled).
+    Instead of fixed obstacles, ``layout`` (a :class:`ShuffledBoxes`) lays a course of boxes out anew at every
+    reset, again with ``np_random`` only: a random order of its boxes, random gaps, heights and first-box
+    distance, and a finish line ``finish_distance`` past the last box (``finish_x`` then changes per episode).
 
     Sizes, for scale: the torso is 1.0 m long and rests ~0.57 m above the ground, the hips ~0.5 m. The
     registered courses use boxes 0.1--0.35 m tall (up to ~60 % of the hip height) and slopes rising ~0.7 m.
@@ -69,14 +77,19 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ``x_position``, ``x_velocity``; ``obstacles_cleared``: obstacles whose far end (a box's far face, a
     slope's top) the whole torso has passed *while not flipped*; ``flipped``: the torso pitch, wrapped to
     (-180, 180] degrees, exceeds ``flip_angle`` (the paper's Fig 8 failure: on its back); ``is_success``:
-    every obstacle cleared, past ``finish_x`` when set, and not flipped; ``simulation_unstable``.
-    Reset ``info`` also gives ``obstacle_heights``, this episode's obstacle tops.
+    every obstacle cleared, past ``finish_x`` when set, and not flipped; ``simulation_unstable``. With a
+    ``layout``, also ``{name}_cleared`` for each box kind (e.g. ``low_cleared``, ``tall_cleared``).
+    Reset ``info`` also describes this episode's course (as does :attr:`episode_layout`), every tuple in course
+    order (sorted by x): ``obstacle_x`` (near faces, m), ``obstacle_lengths`` (m, a slope's ramp),
+    ``obstacle_heights`` (tops, m), ``obstacle_kinds`` (``"box"``/``"slope"``, or a layout's kind names) and
+    ``finish_x`` (m, or ``None``).
 
     ## Starting State
     As HalfCheetah-v5: uniform noise of ``reset_noise_scale`` on ``qpos``, Gaussian on ``qvel``.
 
     ## Episode End
-    Truncation after 1000 steps (``max_episode_steps`` of the registration). Termination when flipped if
+    Truncation after ``max_episode_steps`` of the registration (1000 for the v0 courses) by Gymnasium's
+    ``TimeLimit``, and by the env itself after ``max_steps`` steps when set. Termination when flipped if
     ``terminate_when_flipped``, on success if ``terminate_on_success``, and when MuJoCo reports the
     simulation unstable (it resets the state on NaN/huge accelerations): with ``on_unstable="terminate"``
     the step ends the episode with zero reward, ``info["simulation_unstable"] = True`` and a
@@ -105,10 +118,15 @@ class CheetahCourseEnv(HalfCheetahEnv):
     :param ctrl_cost_weight: HalfCheetah-v5's control-cost weight, >= 0
     :param reset_noise_scale: HalfCheetah-v5's reset noise, >= 0
     :param exclude_current_positions_from_observation: as HalfCheetah-v5
+    :param layout: a :class:`ShuffledBoxes` course laid out anew at every reset, instead of ``obstacles``
+        (then ``obstacles`` must be empty and ``finish_x`` ``None``: the layout sets it per episode)
+    :param max_steps: truncate the episode (``truncated=True``) after this many steps, an integer >= 1;
+        ``None`` leaves the time limit to the registration's ``TimeLimit``
     :param kwargs: passed to ``MujocoEnv`` (``render_mode``, ``width``, ``height``, ``camera_name``, ...)
 
     ## Version History
     * v0: initial release.
+    * v1 courses (``CheetahSteps-v1``): per-episode ``layout``, ``max_steps``, the layout in reset ``info``.
     """
 
     def __init__(
@@ -134,10 +152,14 @@ class CheetahCourseEnv(HalfCheetahEnv):
         ctrl_cost_weight: float = 0.1,
         reset_noise_scale: float = 0.1,
         exclude_current_positions_from_observation: bool = True,
+        layout: ShuffledBoxes | None = None,
+        max_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
         # Everything is validated, and the course laid out, before MuJoCo sees it.
         self._obstacles = validate_course(obstacles)
+        self._check_layout(layout, self._obstacles, finish_x)
+        self._step_limit = sys.maxsize if max_steps is None else check_int("max_steps", max_steps, low=1)
         self._check_kwargs(
             reward_mode=reward_mode,
             terrain_scan=terrain_scan,
@@ -165,6 +187,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._finish_x = finish_x
         self._jump_zone = jump_zone
         self._on_unstable = on_unstable
+        self._layout = layout
         self._init_course_layout()
 
         HalfCheetahEnv.__init__(
@@ -201,6 +224,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
             ctrl_cost_weight,
             reset_noise_scale,
             exclude_current_positions_from_observation,
+            layout,
+            max_steps,
             **kwargs,
         )
         self._init_terrain_scan()
@@ -235,16 +260,55 @@ class CheetahCourseEnv(HalfCheetahEnv):
         check_number("forward_reward_weight", forward_reward_weight, -math.inf, math.inf, low_open=True)
         check_choice("on_unstable", on_unstable, UNSTABLE_MODES)
 
+    @staticmethod
+    def _check_layout(layout: Any, obstacles: Sequence[Obstacle], finish_x: Any) -> None:
+        """Raise unless ``layout`` is ``None`` or a :class:`ShuffledBoxes` given without obstacles and ``finish_x``."""
+        if layout is None:
+            return
+        if not isinstance(layout, ShuffledBoxes):
+            raise TypeError(f"layout must be a ShuffledBoxes or None, got {type(layout).__name__}")
+        if obstacles:
+            raise ValueError(f"layout and obstacles are mutually exclusive: got a layout and {len(obstacles)} obstacles")
+        if finish_x is not None:
+            raise ValueError(
+                f"finish_x must be None with a layout (it is drawn per episode, layout.finish_distance past the last box), "
+                f"got finish_x={finish_x!r}"
+            )
+
     def _init_course_layout(self) -> None:
         """The course's terrain profile, obstacle extents and the boxes whose height is drawn per episode."""
+        if self._layout is not None:  # before the first reset: the layout's nominal draw
+            nominal = self._layout.nominal()
+            self._obstacles = self._layout_obstacles(nominal)
+            self._finish_x = nominal.finish_x
+        self._obstacles_stale = False
         self._profile = TerrainProfile(self._obstacles)
         self._n_obstacles = len(self._obstacles)
         self._ends = [obstacle.end for obstacle in self._obstacles]
         self._starts = [obstacle.x for obstacle in self._obstacles]
-        # (course index, index among boxes) of each box whose height is drawn per episode
+        self._lengths = [obstacle.length for obstacle in self._obstacles]
+        # (course index, index among boxes) of each box whose height is drawn per episode (a layout draws its own)
         boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
         self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
         self._heights = [obstacle.max_height for obstacle in self._obstacles]
+        if self._layout is None:
+            self._kinds = ["box" if isinstance(obstacle, BoxObstacle) else "slope" for obstacle in self._obstacles]
+            self._cleared_keys: list[str] = []
+            self._layout_cleared: dict[str, int] = {}
+        else:
+            self._random_boxes = []
+            self._kinds = [self._layout.boxes[j].name for j in nominal.order]
+            self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
+            self._layout_cleared = {f"{kind.name}_cleared": 0 for kind in self._layout.kinds}
+
+    def _layout_obstacles(self, draw: LayoutDraw) -> tuple[BoxObstacle, ...]:
+        """The box specs of a layout's draw, in course order (``height=None``: drawn per episode)."""
+        assert self._layout is not None
+        boxes = self._layout.boxes
+        return tuple(
+            BoxObstacle(start, None, boxes[j].length, boxes[j].height_range)
+            for start, j in zip(draw.starts.tolist(), draw.order.tolist(), strict=True)
+        )
 
     def _init_terrain_scan(self) -> None:
         """Extend HalfCheetah-v5's observation space by the terrain scan."""
@@ -261,14 +325,65 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._geom_ids = [
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{i}") for i in range(len(self._obstacles))
         ]
+        self._box_geoms: list[int] = []
+        if self._layout is not None:
+            self._init_layout_handles(len(self._layout.boxes))
         self._cleared = 0
+        self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
         self._bad_state_warnings = self.data.warning.number[bad_first : bad_last + 1]
 
+    def _init_layout_handles(self, n_boxes: int) -> None:
+        """The layout's box geoms and the course body's bounding-volume tree, children before parents.
+
+        MuJoCo bounds a body's geoms in a tree of boxes in the body's frame (``model.bvh_aabb``, used by the
+        broad- and midphase), computed at compile time: a geom slid out of its box stops colliding (measured: a
+        cheetah launched at a slid 1 m box ran through it). Each reset refits the tree (:meth:`_refit_course_bvh`).
+        """
+        model = self.model
+        self._box_geoms = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{j}") for j in range(n_boxes)]
+        if not np.all(model.geom_quat[self._box_geoms] == (1.0, 0.0, 0.0, 0.0)):
+            raise RuntimeError("layout box geoms must be axis-aligned")  # pragma: no cover - layout_geoms makes them so
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "course")
+        first, count = int(model.body_bvhadr[body]), int(model.body_bvhnum[body])
+        self._bvh_nodes = slice(first, first + count)
+        geoms = model.bvh_nodeid[self._bvh_nodes]
+        self._bvh_leaves = np.flatnonzero(geoms >= 0)  # node index in the body's tree -> geom
+        self._bvh_leaf_geoms = geoms[self._bvh_leaves]
+        self._bvh_leaf_half = model.geom_aabb[self._bvh_leaf_geoms, 3:]
+        # internal nodes, children before parents (the tree is stored parents first), with their children
+        self._bvh_internal = [
+            (node, [int(child) for child in model.bvh_child[first + node] if child >= 0])
+            for node in reversed(range(count))
+            if geoms[node] < 0
+        ]
+        self._bvh_low = np.empty((count, 3))
+        self._bvh_high = np.empty((count, 3))
+
+    def _refit_course_bvh(self) -> None:
+        """Recompute the course body's bounding boxes (centre, half-size) from its geoms' current places."""
+        model = self.model
+        low, high = self._bvh_low, self._bvh_high
+        centres = model.geom_pos[self._bvh_leaf_geoms] + model.geom_aabb[self._bvh_leaf_geoms, :3]
+        low[self._bvh_leaves] = centres - self._bvh_leaf_half
+        high[self._bvh_leaves] = centres + self._bvh_leaf_half
+        for node, children in self._bvh_internal:
+            low[node] = low[children[0]]
+            high[node] = high[children[0]]
+            for child in children[1:]:
+                np.minimum(low[node], low[child], out=low[node])
+                np.maximum(high[node], high[child], out=high[node])
+        aabb = model.bvh_aabb[self._bvh_nodes]  # a view
+        aabb[:, :3] = (low + high) / 2
+        aabb[:, 3:] = (high - low) / 2
+
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
         """The course's obstacle specs, sorted by x."""
+        if self._obstacles_stale:  # a layout's specs are built on demand, not at every reset
+            self._obstacles = self._layout_obstacles(self._draw)
+            self._obstacles_stale = False
         return self._obstacles
 
     @property
@@ -276,11 +391,35 @@ class CheetahCourseEnv(HalfCheetahEnv):
         """This episode's obstacle tops (m), in course order."""
         return tuple(self._heights)
 
+    @property
+    def finish_x(self) -> float | None:
+        """This episode's finish line (m), or ``None`` when success needs no finish line."""
+        return self._finish_x
+
+    @property
+    def layout(self) -> ShuffledBoxes | None:
+        """The per-episode layout spec, or ``None`` for a course of fixed obstacles."""
+        return self._layout
+
+    @property
+    def episode_layout(self) -> dict[str, Any]:
+        """This episode's course, as in reset ``info``: ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``,
+        ``obstacle_kinds`` (tuples in course order) and ``finish_x``."""
+        return {
+            "obstacle_x": tuple(self._starts),
+            "obstacle_lengths": tuple(self._lengths),
+            "obstacle_heights": tuple(self._heights),
+            "obstacle_kinds": tuple(self._kinds),
+            "finish_x": self._finish_x,
+        }
+
     def terrain_height(self, x: np.ndarray | float) -> np.ndarray:
         """Terrain height (m) at ``x`` for the current episode's layout."""
         return self._profile(x)
 
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        if self._layout is not None:
+            return compile_model(course_mjcf(self.fullpath, (), self._layout), self.width, self.height)
         return compile_model(course_mjcf(self.fullpath, self._obstacles), self.width, self.height)
 
     def _get_obs(self) -> np.ndarray:
@@ -299,7 +438,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
 
     def _is_success(self, flipped: bool) -> bool:
         return (
-            self._cleared == len(self._obstacles)
+            self._cleared == self._n_obstacles
             and not flipped
             and (self._finish_x is None or float(self.data.qpos[0]) >= self._finish_x)
         )
@@ -327,6 +466,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         if not flipped and self._cleared < self._n_obstacles:
             rear = x_position_after - TORSO_HALF_LENGTH
             while self._cleared < self._n_obstacles and rear > self._ends[self._cleared]:
+                if self._cleared_keys:
+                    self._layout_cleared[self._cleared_keys[self._cleared]] += 1
                 self._cleared += 1
                 newly_cleared += 1
         standing = self._reward_mode == "box_bonus" and not flipped and self._standing(x_position_after, pitch)
@@ -343,12 +484,15 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info["flipped"] = flipped
         info["is_success"] = success
         info["simulation_unstable"] = False
+        if self._layout_cleared:
+            info.update(self._layout_cleared)
         terminated = (self._terminate_when_flipped and flipped) or (self._terminate_on_success and success)
         observation = self._get_obs()
         if self.render_mode == "human":
             self.render()
-        # truncation=False: the time limit is the TimeLimit wrapper's job, as in HalfCheetah-v5.
-        return observation, reward, terminated, False, info
+        # Without max_steps the time limit is the TimeLimit wrapper's job, as in HalfCheetah-v5.
+        self._elapsed_steps += 1
+        return observation, reward, terminated, self._elapsed_steps >= self._step_limit, info
 
     def _standing(self, x_position: float, pitch: float) -> bool:
         top = float(self._profile(x_position))
@@ -368,6 +512,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info: dict[str, Any] = {"x_position": self.data.qpos[0], "x_velocity": 0.0}
         self._reward(0.0, 0.0, False, 0.0, 0, info)
         info.update(obstacles_cleared=self._cleared, flipped=False, is_success=False, simulation_unstable=True)
+        info.update(self._layout_cleared)
         return self._get_obs(), 0.0, True, False, info
 
     def reset_model(self) -> np.ndarray:
@@ -380,14 +525,70 @@ class CheetahCourseEnv(HalfCheetahEnv):
             self.model.geom_pos[self._geom_ids[i], 2] = height - obstacle.max_height / 2
             self._profile.set_box_heights(box_index, height)
             self._heights[i] = height
+        if self._layout is not None:
+            self._place_layout(self._layout.draw(self.np_random))
         self._cleared = 0
+        self._elapsed_steps = 0
         return super().reset_model()
+
+    def _place_layout(self, draw: LayoutDraw) -> None:
+        """Slide the layout's box geoms to ``draw`` and update the profile, extents, heights, kinds and finish line."""
+        assert self._layout is not None
+        boxes = self._layout.boxes
+        starts, ends, heights = draw.starts.tolist(), draw.ends.tolist(), draw.heights.tolist()
+        geom_pos = self.model.geom_pos
+        for i, j in enumerate(draw.order.tolist()):
+            kind = boxes[j]
+            # Each geom is sized for its kind's tallest box: slide its centre (the top then lands at heights[i]).
+            geom_pos[self._box_geoms[j], 0] = starts[i] + kind.length / 2
+            geom_pos[self._box_geoms[j], 2] = heights[i] - kind.height_range[1] / 2
+            self._profile.set_box(i, starts[i], ends[i], heights[i])
+        self._refit_course_bvh()
+        self._draw = draw
+        self._obstacles_stale = True
+        self._starts, self._ends, self._heights = starts, ends, heights
+        self._lengths = [boxes[j].length for j in draw.order.tolist()]
+        self._finish_x = draw.finish_x
+        self._kinds = [boxes[j].name for j in draw.order.tolist()]
+        self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
+        self._layout_cleared = dict.fromkeys(self._layout_cleared, 0)
 
     def _get_reset_info(self) -> dict[str, Any]:
         return {
             "x_position": self.data.qpos[0],
             "obstacles_cleared": 0,
+            **self._layout_cleared,
             "flipped": self._is_flipped(),
             "is_success": self._is_success(self._is_flipped()),
-            "obstacle_heights": self.obstacle_heights,
+            **self.episode_layout,
         }
+
+
+@functools.cache
+def course_kwarg_names() -> frozenset[str]:
+    """Every keyword argument :class:`CheetahCourseEnv` accepts: its own and the ``MujocoEnv`` ones it passes on."""
+    own = inspect.signature(CheetahCourseEnv.__init__).parameters
+    mujoco_env = inspect.signature(MujocoEnv.__init__).parameters
+    names = [name for name, parameter in {**mujoco_env, **own}.items() if parameter.kind is parameter.POSITIONAL_OR_KEYWORD]
+    return frozenset(names) - {"self", "model_path", "observation_space"}
+
+
+def check_course_kwargs(
+    owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = (), own: Collection[str] = ()
+) -> None:
+    """Raise ``ValueError`` naming the first keyword argument that is not a :class:`CheetahCourseEnv` argument.
+
+    :param owner: who received the arguments (a factory's name), for the message
+    :param kwargs: the keyword arguments to pass on to :class:`CheetahCourseEnv`
+    :param reserved: engine arguments the owner sets itself (also refused)
+    :param own: the owner's own argument names, offered (with the engine's) as corrections of a misspelt name
+    :raises ValueError: an unknown or reserved argument
+    """
+    allowed = course_kwarg_names() - set(reserved)
+    for name in kwargs:
+        if name in reserved:
+            raise ValueError(f"{owner} sets {name!r} itself: it is not an argument of this course")
+        if name not in allowed:
+            close = difflib.get_close_matches(name, sorted(allowed | set(own)), n=3)
+            hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+            raise ValueError(f"{owner} got an unknown keyword argument {name!r}{hint}")
