@@ -177,7 +177,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20_000, help="first layout seed (training never used 20000+)")
     parser.add_argument("--min-height", type=float, default=0.4, help="a box at least this tall (m) is a tall box")
     parser.add_argument("--distance", type=float, default=1.5, help="hand-over distance before a tall box (m)")
-    parser.add_argument("--hand-back-past", type=float, default=1.0, help="hand-back distance past a tall box (m)")
+    parser.add_argument("--hand-back-past", type=float, default=1.5, help="hand-back distance past a tall box (m)")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
 

@@ -198,14 +198,22 @@ def algorithm_kwargs(
         :func:`wrap_env`)
     :raises HyperparameterError: unknown key (naming the file, the key and the allowed keys), bad value
     """
+    return entry_kwargs(algorithm, zoo_entry(path, env_id), f"{path}: [{env_id}]", n_actions)
+
+
+def zoo_entry(path: str | Path, env_id: str) -> dict[str, Any]:
+    """The zoo file's entry for ``env_id``, else its ``default`` entry, as read (nothing parsed yet).
+
+    :param path: the YAML file
+    :param env_id: the entry to read
+    :raises HyperparameterError: neither entry exists (listing the entries)
+    """
     entries = read_zoo_file(path)
     if env_id in entries:
-        entry = entries[env_id]
-    elif "default" in entries:
-        entry = entries["default"]
-    else:
-        raise HyperparameterError(f"{path}: no entry for {env_id!r} and no 'default' entry; entries: {sorted(entries)}")
-    return entry_kwargs(algorithm, entry, f"{path}: [{env_id}]", n_actions)
+        return dict(entries[env_id])
+    if "default" in entries:
+        return dict(entries["default"])
+    raise HyperparameterError(f"{path}: no entry for {env_id!r} and no 'default' entry; entries: {sorted(entries)}")
 
 
 def entry_kwargs(

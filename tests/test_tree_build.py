@@ -64,3 +64,14 @@ def test_smdp_options_use_the_dqn_gamma():
     model = DQN("MlpPolicy", options, learning_starts=2, **kwargs)
     model.learn(3)
     assert model.num_timesteps <= counter.steps <= 5 * model.num_timesteps  # the counter sees every low-level step
+
+
+def test_overrides_may_set_the_zoo_noise_keys():
+    node = NodeSpec(
+        "jump", "ddpg", "SkillTree/CheetahBox-v0", 100, hyperparams=str(hyperparams_file("ddpg")), overrides={"noise_std": 0.3}
+    )
+    noise = node_setup(node, n_actions=6).kwargs["action_noise"]
+    np.testing.assert_allclose(noise._sigma, 0.3 * np.ones(6))
+    bad = NodeSpec("x", "ddpg", "SkillTree/CheetahBox-v0", 100, overrides={"noise_type": "pink"})
+    with pytest.raises(HyperparameterError, match="noise_type 'pink'"):
+        node_setup(bad, n_actions=6)

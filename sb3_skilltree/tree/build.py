@@ -15,7 +15,7 @@ import gymnasium as gym
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_skilltree.common.algorithms import algorithm_class
-from sb3_skilltree.hyperparams import Wrappers, algorithm_kwargs, wrap_env
+from sb3_skilltree.hyperparams import Wrappers, entry_kwargs, wrap_env, zoo_entry
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
 from sb3_skilltree.tree.spec import NodeSpec
 
@@ -54,19 +54,18 @@ class ModelSetup(NamedTuple):
 
 def node_setup(node: NodeSpec, n_actions: int | None) -> ModelSetup:
     """The node's algorithm class, policy alias, constructor kwargs and env wrappers: its zoo file's entry for its course
-    (else the file's ``default``), then its ``overrides``.
+    (else the file's ``default``) with its ``overrides`` replacing the entry's keys (constructor kwargs, or the zoo's
+    ``noise_type``/``noise_std``).
 
     :param node: a trained node (not a pretrained one)
     :param n_actions: the action dimension, for a zoo entry's ``noise_type`` (None for a meta-controller)
     :raises HyperparameterError: a key the algorithm does not accept, naming the file, the key and the allowed keys
     """
     algorithm = algorithm_class(node.algorithm)
-    kwargs: dict[str, Any] = {}
-    zoo: dict[str, Any] = {}
-    if node.hyperparams is not None:
-        kwargs, zoo = algorithm_kwargs(algorithm, node.course, node.hyperparams, n_actions=n_actions)
+    entry = zoo_entry(node.hyperparams, node.course) if node.hyperparams is not None else {}
+    where = f"{node.hyperparams or 'no hyperparameter file'}: [{node.course}] with node {node.name!r}'s overrides"
     # A copy: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and specs may share override dicts.
-    kwargs = {**kwargs, **copy.deepcopy(node.overrides)}
+    kwargs, zoo = entry_kwargs(algorithm, {**entry, **copy.deepcopy(node.overrides)}, where, n_actions=n_actions)
     return ModelSetup(algorithm, str(zoo.get("policy", "MlpPolicy")), kwargs, zoo.get("env_wrapper", []))
 
 
