@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from sb3_skilltree.common.checks import check_int, check_number
+from sb3_skilltree.common.checks import check_int, check_number, check_range
 from sb3_skilltree.envs.course import CheetahCourseEnv, check_course_kwargs
 from sb3_skilltree.envs.obstacles import (
     MAX_HEIGHT,
@@ -20,7 +20,6 @@ from sb3_skilltree.envs.obstacles import (
     BoxObstacle,
     ShuffledBoxes,
     SlopeObstacle,
-    check_range,
 )
 
 #: How far (m) the walking course's finish line is: ``is_success`` on CheetahWalk means reaching it upright.

@@ -23,7 +23,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from sb3_skilltree.common.checks import check_int, check_number
+from sb3_skilltree.common.checks import check_int, check_number, check_range
 
 try:  # np.interp's compiled core, without the Python wrapper's argument handling (~1 us per call)
     from numpy._core.multiarray import interp as _compiled_interp
@@ -130,32 +130,6 @@ class SlopeObstacle:
 
 
 Obstacle = BoxObstacle | SlopeObstacle
-
-
-def check_range(
-    name: str, value: object, low: float, high: float, *, low_open: bool = True, high_open: bool = False
-) -> tuple[float, float]:
-    """Check a ``(low, high)`` pair of numbers inside the interval from ``low`` to ``high``, with low <= high.
-
-    :param name: the argument's name, for the message
-    :param value: the pair to check
-    :param low: lower bound of both numbers
-    :param high: upper bound of both numbers
-    :param low_open: exclude ``low`` itself
-    :param high_open: exclude ``high`` itself
-    :return: the pair as Python floats
-    :raises TypeError: not a sequence, or an element is not a number
-    :raises ValueError: not two elements, a number out of the interval, or low > high
-    """
-    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
-        raise TypeError(f"{name} must be a (low, high) pair of numbers, got {type(value).__name__} ({value!r})")
-    if len(value) != 2:
-        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}")
-    pair_low = check_number(f"{name} low", value[0], low, high, low_open=low_open, high_open=high_open)
-    pair_high = check_number(f"{name} high", value[1], low, high, low_open=low_open, high_open=high_open)
-    if pair_low > pair_high:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
-    return pair_low, pair_high
 
 
 @dataclass(frozen=True)
