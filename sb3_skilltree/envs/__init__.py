@@ -13,8 +13,10 @@ from sb3_skilltree.envs.courses import (
     cheetah_steps_v1,
     cheetah_walk,
 )
-from sb3_skilltree.envs.obstacles import BoxKind, BoxObstacle, ShuffledBoxes, SlopeObstacle, TerrainProfile
+from sb3_skilltree.envs.layout import BoxKind, ShuffledBoxes
+from sb3_skilltree.envs.obstacles import BoxObstacle, SlopeObstacle
 from sb3_skilltree.envs.rewards import REWARD_MODES
+from sb3_skilltree.envs.terrain import TerrainProfile
 
 #: ID -> (entry point, default kwargs). Obstacle courses end the episode on a flip (the paper's Fig 8 failure).
 COURSES: dict[str, tuple[str, dict]] = {

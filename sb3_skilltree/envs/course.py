@@ -20,8 +20,10 @@ from gymnasium.spaces import Box
 
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
 from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
-from sb3_skilltree.envs.obstacles import BoxObstacle, LayoutDraw, Obstacle, ShuffledBoxes, TerrainProfile, validate_course
+from sb3_skilltree.envs.layout import LayoutDraw, ShuffledBoxes
+from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, validate_course
 from sb3_skilltree.envs.rewards import CourseReward, RewardWeights, check_reward_mode
+from sb3_skilltree.envs.terrain import TerrainProfile
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
 TORSO_HALF_LENGTH = 0.5

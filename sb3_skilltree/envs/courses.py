@@ -13,14 +13,8 @@ from typing import Any
 
 from sb3_skilltree.common.checks import check_int, check_number, check_range
 from sb3_skilltree.envs.course import CheetahCourseEnv, check_course_kwargs
-from sb3_skilltree.envs.obstacles import (
-    MAX_HEIGHT,
-    START_CLEARANCE,
-    BoxKind,
-    BoxObstacle,
-    ShuffledBoxes,
-    SlopeObstacle,
-)
+from sb3_skilltree.envs.layout import BoxKind, ShuffledBoxes
+from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacle, SlopeObstacle
 
 #: How far (m) the walking course's finish line is: ``is_success`` on CheetahWalk means reaching it upright.
 WALK_FINISH_X = 25.0
