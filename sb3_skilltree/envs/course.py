@@ -2,27 +2,24 @@
 
 from __future__ import annotations
 
-import difflib
-import functools
-import inspect
 import math
 import sys
 import warnings
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import utils
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
-from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from gymnasium.spaces import Box
 
-from sb3_skilltree.common.checks import check_choice, check_int, check_number
+from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.envs.arguments import check_layout_argument, check_scalar_arguments
 from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
 from sb3_skilltree.envs.layout import LayoutDraw, ShuffledBoxes
 from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, validate_course
-from sb3_skilltree.envs.rewards import CourseReward, RewardWeights, check_reward_mode
+from sb3_skilltree.envs.rewards import CourseReward, RewardWeights
 from sb3_skilltree.envs.terrain import TerrainProfile
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
@@ -31,8 +28,6 @@ TORSO_HALF_LENGTH = 0.5
 STAND_CLEARANCE = 0.3
 #: Largest torso pitch (degrees) that still counts as standing stably for ``reward_stand``.
 STAND_MAX_PITCH = 30.0
-
-UNSTABLE_MODES = ("terminate", "raise")
 
 
 class CheetahCourseEnv(HalfCheetahEnv):
@@ -160,9 +155,9 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ) -> None:
         # Everything is validated, and the course laid out, before MuJoCo sees it.
         self._obstacles = validate_course(obstacles)
-        self._check_layout(layout, self._obstacles, finish_x)
+        check_layout_argument(layout, self._obstacles, finish_x)
         self._step_limit = sys.maxsize if max_steps is None else check_int("max_steps", max_steps, low=1)
-        self._check_kwargs(
+        check_scalar_arguments(
             reward_mode=reward_mode,
             terrain_scan=terrain_scan,
             frame_skip=frame_skip,
@@ -232,50 +227,6 @@ class CheetahCourseEnv(HalfCheetahEnv):
         )
         self._init_terrain_scan()
         self._init_simulation_handles()
-
-    @staticmethod
-    def _check_kwargs(
-        *,
-        reward_mode: Any,
-        terrain_scan: Any,
-        frame_skip: Any,
-        terrain_scan_range: Any,
-        flip_angle: Any,
-        finish_x: Any,
-        on_unstable: Any,
-        forward_reward_weight: Any,
-        **non_negative: Any,
-    ) -> None:
-        """Raise, naming the argument, unless every scalar argument is valid (TypeError: wrong type; ValueError: range).
-
-        :param non_negative: the weights and scales that must be finite and >= 0, by name
-        """
-        check_reward_mode(reward_mode)
-        check_int("terrain_scan", terrain_scan, low=0)
-        check_int("frame_skip", frame_skip, low=1)
-        check_number("terrain_scan_range", terrain_scan_range, 0.0, math.inf, low_open=True)
-        check_number("flip_angle", flip_angle, 0.0, 180.0, low_open=True, high_open=False)
-        if finish_x is not None:
-            check_number("finish_x", finish_x, 0.0, math.inf, low_open=True)
-        for name, value in non_negative.items():
-            check_number(name, value, 0.0, math.inf)
-        check_number("forward_reward_weight", forward_reward_weight, -math.inf, math.inf, low_open=True)
-        check_choice("on_unstable", on_unstable, UNSTABLE_MODES)
-
-    @staticmethod
-    def _check_layout(layout: Any, obstacles: Sequence[Obstacle], finish_x: Any) -> None:
-        """Raise unless ``layout`` is ``None`` or a :class:`ShuffledBoxes` given without obstacles and ``finish_x``."""
-        if layout is None:
-            return
-        if not isinstance(layout, ShuffledBoxes):
-            raise TypeError(f"layout must be a ShuffledBoxes or None, got {type(layout).__name__}")
-        if obstacles:
-            raise ValueError(f"layout and obstacles are mutually exclusive: got a layout and {len(obstacles)} obstacles")
-        if finish_x is not None:
-            raise ValueError(
-                f"finish_x must be None with a layout (it is drawn per episode, layout.finish_distance past the last box), "
-                f"got finish_x={finish_x!r}"
-            )
 
     def _init_course_layout(self) -> None:
         """The course's terrain profile, obstacle extents and the boxes whose height is drawn per episode."""
@@ -564,33 +515,3 @@ class CheetahCourseEnv(HalfCheetahEnv):
             "is_success": self._is_success(self._is_flipped()),
             **self.episode_layout,
         }
-
-
-@functools.cache
-def course_kwarg_names() -> frozenset[str]:
-    """Every keyword argument :class:`CheetahCourseEnv` accepts: its own and the ``MujocoEnv`` ones it passes on."""
-    own = inspect.signature(CheetahCourseEnv.__init__).parameters
-    mujoco_env = inspect.signature(MujocoEnv.__init__).parameters
-    names = [name for name, parameter in {**mujoco_env, **own}.items() if parameter.kind is parameter.POSITIONAL_OR_KEYWORD]
-    return frozenset(names) - {"self", "model_path", "observation_space"}
-
-
-def check_course_kwargs(
-    owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = (), own: Collection[str] = ()
-) -> None:
-    """Raise ``ValueError`` naming the first keyword argument that is not a :class:`CheetahCourseEnv` argument.
-
-    :param owner: who received the arguments (a factory's name), for the message
-    :param kwargs: the keyword arguments to pass on to :class:`CheetahCourseEnv`
-    :param reserved: engine arguments the owner sets itself (also refused)
-    :param own: the owner's own argument names, offered (with the engine's) as corrections of a misspelt name
-    :raises ValueError: an unknown or reserved argument
-    """
-    allowed = course_kwarg_names() - set(reserved)
-    for name in kwargs:
-        if name in reserved:
-            raise ValueError(f"{owner} sets {name!r} itself: it is not an argument of this course")
-        if name not in allowed:
-            close = difflib.get_close_matches(name, sorted(allowed | set(own)), n=3)
-            hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
-            raise ValueError(f"{owner} got an unknown keyword argument {name!r}{hint}")

@@ -6,13 +6,17 @@ Every factory accepts all :class:`~sb3_skilltree.envs.course.CheetahCourseEnv` k
 
 from __future__ import annotations
 
+import difflib
+import functools
 import inspect
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+
 from sb3_skilltree.common.checks import check_int, check_number, check_range
-from sb3_skilltree.envs.course import CheetahCourseEnv, check_course_kwargs
+from sb3_skilltree.envs.course import CheetahCourseEnv
 from sb3_skilltree.envs.layout import BoxKind, ShuffledBoxes
 from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacle, SlopeObstacle
 
@@ -220,3 +224,33 @@ def cheetah_steps_v1(
         terminate_when_flipped=terminate_when_flipped,
         **kwargs,
     )
+
+
+@functools.cache
+def course_kwarg_names() -> frozenset[str]:
+    """Every keyword argument :class:`CheetahCourseEnv` accepts: its own and the ``MujocoEnv`` ones it passes on."""
+    own = inspect.signature(CheetahCourseEnv.__init__).parameters
+    mujoco_env = inspect.signature(MujocoEnv.__init__).parameters
+    names = [name for name, parameter in {**mujoco_env, **own}.items() if parameter.kind is parameter.POSITIONAL_OR_KEYWORD]
+    return frozenset(names) - {"self", "model_path", "observation_space"}
+
+
+def check_course_kwargs(
+    owner: str, kwargs: Mapping[str, Any], reserved: Collection[str] = (), own: Collection[str] = ()
+) -> None:
+    """Raise ``ValueError`` naming the first keyword argument that is not a :class:`CheetahCourseEnv` argument.
+
+    :param owner: who received the arguments (a factory's name), for the message
+    :param kwargs: the keyword arguments to pass on to :class:`CheetahCourseEnv`
+    :param reserved: engine arguments the owner sets itself (also refused)
+    :param own: the owner's own argument names, offered (with the engine's) as corrections of a misspelt name
+    :raises ValueError: an unknown or reserved argument
+    """
+    allowed = course_kwarg_names() - set(reserved)
+    for name in kwargs:
+        if name in reserved:
+            raise ValueError(f"{owner} sets {name!r} itself: it is not an argument of this course")
+        if name not in allowed:
+            close = difflib.get_close_matches(name, sorted(allowed | set(own)), n=3)
+            hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+            raise ValueError(f"{owner} got an unknown keyword argument {name!r}{hint}")
