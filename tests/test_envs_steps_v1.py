@@ -120,7 +120,7 @@ def test_drawn_layouts_respect_their_ranges():
         assert np.all((3.0 - 1e-12 <= gaps) & (gaps <= 5.0 + 1e-12))
         assert 2.0 <= xs[0] <= 4.0
         assert info["finish_x"] == pytest.approx(xs[-1] + lengths[-1] + 3.0, abs=1e-12)
-        assert list(env._ends) == pytest.approx(list(xs + lengths), abs=1e-12)
+        assert list(env._course.ends) == pytest.approx(list(xs + lengths), abs=1e-12)
     assert len(orders) == 6
 
 

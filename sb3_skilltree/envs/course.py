@@ -16,9 +16,9 @@ from gymnasium.spaces import Box
 
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.envs.arguments import check_layout_argument, check_scalar_arguments
+from sb3_skilltree.envs.layout import DrawnHeights, EpisodeCourse, ShuffledBoxes, SlidingLayout, layout_obstacles
 from sb3_skilltree.envs.model import FREE_CAMERA_CONFIG, camera_kwargs, compile_model, course_mjcf
-from sb3_skilltree.envs.layout import LayoutDraw, ShuffledBoxes
-from sb3_skilltree.envs.obstacles import BoxObstacle, Obstacle, validate_course
+from sb3_skilltree.envs.obstacles import Obstacle, validate_course
 from sb3_skilltree.envs.rewards import CourseReward, RewardWeights
 from sb3_skilltree.envs.terrain import TerrainProfile
 
@@ -181,11 +181,10 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._terrain_scan = int(terrain_scan)
         self._scan_offsets = terrain_scan_range * np.arange(1, self._terrain_scan + 1) / max(self._terrain_scan, 1)
         self._flip_angle = math.radians(flip_angle)
-        self._finish_x = finish_x
         self._jump_zone = jump_zone
         self._on_unstable = on_unstable
         self._layout = layout
-        self._init_course_layout()
+        self._init_course_layout(finish_x)
 
         HalfCheetahEnv.__init__(
             self,
@@ -228,40 +227,15 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._init_terrain_scan()
         self._init_simulation_handles()
 
-    def _init_course_layout(self) -> None:
-        """The course's terrain profile, obstacle extents and the boxes whose height is drawn per episode."""
+    def _init_course_layout(self, finish_x: float | None) -> None:
+        """The course's terrain profile and its first episode's course (a layout's nominal draw)."""
         if self._layout is not None:  # before the first reset: the layout's nominal draw
             nominal = self._layout.nominal()
-            self._obstacles = self._layout_obstacles(nominal)
-            self._finish_x = nominal.finish_x
-        self._obstacles_stale = False
+            self._obstacles = layout_obstacles(self._layout, nominal)
+            finish_x = nominal.finish_x
         self._profile = TerrainProfile(self._obstacles)
         self._n_obstacles = len(self._obstacles)
-        self._ends = [obstacle.end for obstacle in self._obstacles]
-        self._starts = [obstacle.x for obstacle in self._obstacles]
-        self._lengths = [obstacle.length for obstacle in self._obstacles]
-        # (course index, index among boxes) of each box whose height is drawn per episode (a layout draws its own)
-        boxes = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, BoxObstacle)]
-        self._random_boxes = [(i, box_index) for box_index, i in enumerate(boxes) if self._obstacles[i].height is None]
-        self._heights = [obstacle.max_height for obstacle in self._obstacles]
-        if self._layout is None:
-            self._kinds = ["box" if isinstance(obstacle, BoxObstacle) else "slope" for obstacle in self._obstacles]
-            self._cleared_keys: list[str] = []
-            self._layout_cleared: dict[str, int] = {}
-        else:
-            self._random_boxes = []
-            self._kinds = [self._layout.boxes[j].name for j in nominal.order]
-            self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
-            self._layout_cleared = {f"{kind.name}_cleared": 0 for kind in self._layout.kinds}
-
-    def _layout_obstacles(self, draw: LayoutDraw) -> tuple[BoxObstacle, ...]:
-        """The box specs of a layout's draw, in course order (``height=None``: drawn per episode)."""
-        assert self._layout is not None
-        boxes = self._layout.boxes
-        return tuple(
-            BoxObstacle(start, None, boxes[j].length, boxes[j].height_range)
-            for start, j in zip(draw.starts.tolist(), draw.order.tolist(), strict=True)
-        )
+        self._course = EpisodeCourse.of_obstacles(self._obstacles, finish_x, self._layout)
 
     def _init_terrain_scan(self) -> None:
         """Extend HalfCheetah-v5's observation space by the terrain scan."""
@@ -275,79 +249,29 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._half_dt = 0.5 * self._dt
         torso = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self._torso_z0 = float(self.model.body_pos[max(torso, 1)][2])
-        self._geom_ids = [
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{i}") for i in range(len(self._obstacles))
-        ]
-        self._box_geoms: list[int] = []
-        if self._layout is not None:
-            self._init_layout_handles(len(self._layout.boxes))
+        # What reset_model() moves: a layout's boxes, or the fixed course's boxes whose height is drawn per episode.
+        self._sliding_layout = None if self._layout is None else SlidingLayout(self._layout, self.model, self._profile)
+        self._drawn_heights = DrawnHeights(self._obstacles if self._layout is None else (), self.model, self._profile)
         self._cleared = 0
         self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
         self._bad_state_warnings = self.data.warning.number[bad_first : bad_last + 1]
 
-    def _init_layout_handles(self, n_boxes: int) -> None:
-        """The layout's box geoms and the course body's bounding-volume tree, children before parents.
-
-        MuJoCo bounds a body's geoms in a tree of boxes in the body's frame (``model.bvh_aabb``, used by the
-        broad- and midphase), computed at compile time: a geom slid out of its box stops colliding (measured: a
-        cheetah launched at a slid 1 m box ran through it). Each reset refits the tree (:meth:`_refit_course_bvh`).
-        """
-        model = self.model
-        self._box_geoms = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{j}") for j in range(n_boxes)]
-        if not np.all(model.geom_quat[self._box_geoms] == (1.0, 0.0, 0.0, 0.0)):
-            raise RuntimeError("layout box geoms must be axis-aligned")  # pragma: no cover - layout_geoms makes them so
-        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "course")
-        first, count = int(model.body_bvhadr[body]), int(model.body_bvhnum[body])
-        self._bvh_nodes = slice(first, first + count)
-        geoms = model.bvh_nodeid[self._bvh_nodes]
-        self._bvh_leaves = np.flatnonzero(geoms >= 0)  # node index in the body's tree -> geom
-        self._bvh_leaf_geoms = geoms[self._bvh_leaves]
-        self._bvh_leaf_half = model.geom_aabb[self._bvh_leaf_geoms, 3:]
-        # internal nodes, children before parents (the tree is stored parents first), with their children
-        self._bvh_internal = [
-            (node, [int(child) for child in model.bvh_child[first + node] if child >= 0])
-            for node in reversed(range(count))
-            if geoms[node] < 0
-        ]
-        self._bvh_low = np.empty((count, 3))
-        self._bvh_high = np.empty((count, 3))
-
-    def _refit_course_bvh(self) -> None:
-        """Recompute the course body's bounding boxes (centre, half-size) from its geoms' current places."""
-        model = self.model
-        low, high = self._bvh_low, self._bvh_high
-        centres = model.geom_pos[self._bvh_leaf_geoms] + model.geom_aabb[self._bvh_leaf_geoms, :3]
-        low[self._bvh_leaves] = centres - self._bvh_leaf_half
-        high[self._bvh_leaves] = centres + self._bvh_leaf_half
-        for node, children in self._bvh_internal:
-            low[node] = low[children[0]]
-            high[node] = high[children[0]]
-            for child in children[1:]:
-                np.minimum(low[node], low[child], out=low[node])
-                np.maximum(high[node], high[child], out=high[node])
-        aabb = model.bvh_aabb[self._bvh_nodes]  # a view
-        aabb[:, :3] = (low + high) / 2
-        aabb[:, 3:] = (high - low) / 2
-
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
         """The course's obstacle specs, sorted by x."""
-        if self._obstacles_stale:  # a layout's specs are built on demand, not at every reset
-            self._obstacles = self._layout_obstacles(self._draw)
-            self._obstacles_stale = False
-        return self._obstacles
+        return self._course.obstacles
 
     @property
     def obstacle_heights(self) -> tuple[float, ...]:
         """This episode's obstacle tops (m), in course order."""
-        return tuple(self._heights)
+        return tuple(self._course.heights)
 
     @property
     def finish_x(self) -> float | None:
         """This episode's finish line (m), or ``None`` when success needs no finish line."""
-        return self._finish_x
+        return self._course.finish_x
 
     @property
     def layout(self) -> ShuffledBoxes | None:
@@ -358,13 +282,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     def episode_layout(self) -> dict[str, Any]:
         """This episode's course, as in reset ``info``: ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``,
         ``obstacle_kinds`` (tuples in course order) and ``finish_x``."""
-        return {
-            "obstacle_x": tuple(self._starts),
-            "obstacle_lengths": tuple(self._lengths),
-            "obstacle_heights": tuple(self._heights),
-            "obstacle_kinds": tuple(self._kinds),
-            "finish_x": self._finish_x,
-        }
+        return self._course.info()
 
     def terrain_height(self, x: np.ndarray | float) -> np.ndarray:
         """Terrain height (m) at ``x`` for the current episode's layout."""
@@ -390,10 +308,9 @@ class CheetahCourseEnv(HalfCheetahEnv):
         return abs(pitch) > self._flip_angle
 
     def _is_success(self, flipped: bool) -> bool:
+        finish_x = self._course.finish_x
         return (
-            self._cleared == self._n_obstacles
-            and not flipped
-            and (self._finish_x is None or float(self.data.qpos[0]) >= self._finish_x)
+            self._cleared == self._n_obstacles and not flipped and (finish_x is None or float(self.data.qpos[0]) >= finish_x)
         )
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
@@ -415,18 +332,19 @@ class CheetahCourseEnv(HalfCheetahEnv):
 
         pitch = (float(qpos[2]) + math.pi) % (2 * math.pi) - math.pi
         flipped = abs(pitch) > self._flip_angle
+        course = self._course
         newly_cleared = 0
         if not flipped and self._cleared < self._n_obstacles:
             rear = x_position_after - TORSO_HALF_LENGTH
-            while self._cleared < self._n_obstacles and rear > self._ends[self._cleared]:
-                if self._cleared_keys:
-                    self._layout_cleared[self._cleared_keys[self._cleared]] += 1
+            while self._cleared < self._n_obstacles and rear > course.ends[self._cleared]:
+                if course.cleared_keys:
+                    course.kind_cleared[course.cleared_keys[self._cleared]] += 1
                 self._cleared += 1
                 newly_cleared += 1
         standing = self._reward_mode == "box_bonus" and not flipped and self._standing(x_position_after, pitch)
         upward_velocity = 0.0
         if self._reward_mode == "jump" and self._cleared < self._n_obstacles:
-            if x_position_after >= self._starts[self._cleared] - self._jump_zone:
+            if x_position_after >= course.starts[self._cleared] - self._jump_zone:
                 upward_velocity = float(data.qvel[1])
         info: dict[str, Any] = {"x_position": x_position_after, "x_velocity": x_velocity}
         reward = self._reward(
@@ -437,8 +355,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info["flipped"] = flipped
         info["is_success"] = success
         info["simulation_unstable"] = False
-        if self._layout_cleared:
-            info.update(self._layout_cleared)
+        if course.kind_cleared:
+            info.update(course.kind_cleared)
         terminated = (self._terminate_when_flipped and flipped) or (self._terminate_on_success and success)
         observation = self._get_obs()
         if self.render_mode == "human":
@@ -465,53 +383,25 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info: dict[str, Any] = {"x_position": self.data.qpos[0], "x_velocity": 0.0}
         self._reward(0.0, 0.0, False, 0.0, 0, info)
         info.update(obstacles_cleared=self._cleared, flipped=False, is_success=False, simulation_unstable=True)
-        info.update(self._layout_cleared)
+        info.update(self._course.kind_cleared)
         return self._get_obs(), 0.0, True, False, info
 
     def reset_model(self) -> np.ndarray:
-        # A new layout for boxes drawn per episode (slide the geom, sized for its tallest value, up or down).
-        for i, box_index in self._random_boxes:
-            obstacle = self._obstacles[i]
-            assert isinstance(obstacle, BoxObstacle)
-            low, high = obstacle.height_range
-            height = float(self.np_random.uniform(low, high))
-            self.model.geom_pos[self._geom_ids[i], 2] = height - obstacle.max_height / 2
-            self._profile.set_box_heights(box_index, height)
-            self._heights[i] = height
+        # This episode's course: the heights of a fixed course's drawn boxes, or a new draw of the layout.
+        self._drawn_heights.draw(self.np_random, self._course.heights)
         if self._layout is not None:
-            self._place_layout(self._layout.draw(self.np_random))
+            assert self._sliding_layout is not None
+            self._course = self._sliding_layout.place(self._layout.draw(self.np_random))
         self._cleared = 0
         self._elapsed_steps = 0
         return super().reset_model()
-
-    def _place_layout(self, draw: LayoutDraw) -> None:
-        """Slide the layout's box geoms to ``draw`` and update the profile, extents, heights, kinds and finish line."""
-        assert self._layout is not None
-        boxes = self._layout.boxes
-        starts, ends, heights = draw.starts.tolist(), draw.ends.tolist(), draw.heights.tolist()
-        geom_pos = self.model.geom_pos
-        for i, j in enumerate(draw.order.tolist()):
-            kind = boxes[j]
-            # Each geom is sized for its kind's tallest box: slide its centre (the top then lands at heights[i]).
-            geom_pos[self._box_geoms[j], 0] = starts[i] + kind.length / 2
-            geom_pos[self._box_geoms[j], 2] = heights[i] - kind.height_range[1] / 2
-            self._profile.set_box(i, starts[i], ends[i], heights[i])
-        self._refit_course_bvh()
-        self._draw = draw
-        self._obstacles_stale = True
-        self._starts, self._ends, self._heights = starts, ends, heights
-        self._lengths = [boxes[j].length for j in draw.order.tolist()]
-        self._finish_x = draw.finish_x
-        self._kinds = [boxes[j].name for j in draw.order.tolist()]
-        self._cleared_keys = [f"{kind}_cleared" for kind in self._kinds]
-        self._layout_cleared = dict.fromkeys(self._layout_cleared, 0)
 
     def _get_reset_info(self) -> dict[str, Any]:
         return {
             "x_position": self.data.qpos[0],
             "obstacles_cleared": 0,
-            **self._layout_cleared,
+            **self._course.kind_cleared,
             "flipped": self._is_flipped(),
             "is_success": self._is_success(self._is_flipped()),
-            **self.episode_layout,
+            **self._course.info(),
         }
