@@ -9,17 +9,7 @@ import pytest
 import sb3_skilltree  # noqa: F401
 from sb3_skilltree.envs import BoxObstacle, CheetahCourseEnv, SlopeObstacle
 from sb3_skilltree.envs.course import TORSO_HALF_LENGTH
-
-ZERO = np.zeros(6, dtype=np.float32)
-
-
-def place(env: CheetahCourseEnv, x: float, z: float = 0.0, pitch: float = 0.0, vx: float = 0.0) -> None:
-    """Put the torso at (x, rootz=z) with the given pitch and forward velocity."""
-    qpos = env.init_qpos.copy()
-    qvel = env.init_qvel.copy()
-    qpos[:3] = (x, z, pitch)
-    qvel[0] = vx
-    env.set_state(qpos, qvel)
+from tests.course_helpers import ZERO, place
 
 
 def test_launched_cheetah_does_not_pass_through_a_box():

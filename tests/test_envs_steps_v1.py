@@ -12,20 +12,11 @@ import sb3_skilltree  # noqa: F401
 from sb3_skilltree.envs import BoxKind, CheetahCourseEnv, ShuffledBoxes
 from sb3_skilltree.envs.course import TORSO_HALF_LENGTH
 from sb3_skilltree.envs.obstacles import BoxObstacle
+from tests.course_helpers import ZERO, place
 
 ENV_ID = "SkillTree/CheetahSteps-v1"
-ZERO = np.zeros(6, dtype=np.float32)
 LAYOUT_KEYS = ("obstacle_x", "obstacle_lengths", "obstacle_heights", "obstacle_kinds", "finish_x")
 NAN = float("nan")
-
-
-def place(env: CheetahCourseEnv, x: float, z: float = 0.0, pitch: float = 0.0, vx: float = 0.0) -> None:
-    """Put the torso at (x, rootz=z) with the given pitch and forward velocity."""
-    qpos = env.init_qpos.copy()
-    qvel = env.init_qvel.copy()
-    qpos[:3] = (x, z, pitch)
-    qvel[0] = vx
-    env.set_state(qpos, qvel)
 
 
 def ray_height(env: CheetahCourseEnv, x: float) -> float:
