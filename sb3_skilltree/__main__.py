@@ -62,6 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     tree.add_argument(
         "--export", type=Path, default=None, help="also copy each trained node's skill file to DIR/<node>.skill.pt"
     )
+    tree.add_argument("--export-nodes", nargs="+", default=None, help="with --export: only these nodes")
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
@@ -86,6 +87,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except TreeSpecError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
+        trained = [node.name for node in spec.post_order() if not node.is_pretrained]
+        unknown = sorted(set(args.export_nodes or ()) - set(trained))
+        if unknown or (args.export_nodes and args.export is None):
+            parser.error(f"--export-nodes needs --export and trained nodes of the spec ({trained}); got {args.export_nodes}")
         out = args.out or Path("runs") / "trees" / spec.name
         try:
             manifest = train_tree(
@@ -95,6 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 checkpoint_freq=args.checkpoint_freq,
                 eval_episodes=args.eval_episodes,
                 export=args.export,
+                export_nodes=args.export_nodes,
             )
         except NodeInterrupted as error:
             command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *(sys.argv[1:] if argv is None else argv)])

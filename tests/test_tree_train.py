@@ -277,3 +277,16 @@ def test_a_leaf_trains_from_the_run_up_of_another_skill(tmp_path):
         "max_steps": 10,
     }
     assert metadata["evaluation"]["episodes"] == 1
+
+
+def test_export_only_some_nodes(spec_path, tmp_path, capsys):
+    th.set_num_threads(1)
+    out, export = tmp_path / "out", tmp_path / "export"
+    argv = ["train-tree", str(spec_path), "--out", str(out), "--no-progress", "--export", str(export)]
+    assert main([*argv, "--export-nodes", "walk", "top"]) == 0
+    assert sorted(path.name for path in export.iterdir()) == ["top.skill.pt", "walk.skill.pt"]
+    with pytest.raises(SystemExit):
+        main([*argv, "--export-nodes", "fly"])
+    assert "--export-nodes needs --export and trained nodes" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="'fly' is not a trained node"):
+        train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=lambda _: None, export=export, export_nodes=["fly"])

@@ -18,7 +18,7 @@ import shlex
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -329,12 +329,12 @@ class _TreeRun:
         else:
             self.train(node)
 
-    def export(self, folder: Path) -> list[Path]:
-        """Copy every trained node's skill file to ``folder/<name>.skill.pt``."""
+    def export(self, folder: Path, names: Sequence[str] | None = None) -> list[Path]:
+        """Copy every trained node's skill file (or those of ``names``) to ``folder/<name>.skill.pt``."""
         folder.mkdir(parents=True, exist_ok=True)
         exported = []
         for node in self.tree.post_order():
-            if not node.is_pretrained:
+            if not node.is_pretrained and (names is None or node.name in names):
                 target = folder / f"{node.name}.skill.pt"
                 shutil.copyfile(self.files(node)[1], target)
                 self.log(f"[{node.name}] exported -> {target}")
@@ -350,6 +350,7 @@ def train_tree(
     checkpoint_freq: int = 10_000,
     eval_episodes: int = 0,
     export: str | Path | None = None,
+    export_nodes: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Train every node under the roots, dependencies first; reuse nodes already trained with the same spec hash.
 
@@ -364,6 +365,8 @@ def train_tree(
     :param eval_episodes: deterministic episodes on its training course after a node is trained (0: none); the
         figures go into the skill file's metadata and the manifest
     :param export: also copy each trained node's skill file to ``<export>/<name>.skill.pt``
+    :param export_nodes: export only these nodes (default: every trained node)
+    :raises ValueError: an ``export_nodes`` name that is not a trained node of the tree
     :return: the manifest
     :raises NodeInterrupted: on SIGINT/SIGTERM, after checkpointing the node in training
     """
@@ -371,6 +374,10 @@ def train_tree(
         "checkpoint_freq": check_int("checkpoint_freq", checkpoint_freq),
         "eval_episodes": check_int("eval_episodes", eval_episodes, 0),
     }
+    trained = [node.name for node in tree.post_order() if not node.is_pretrained]
+    for name in export_nodes or ():
+        if name not in trained:
+            raise ValueError(f"export_nodes: {name!r} is not a trained node of {tree.path}; trained nodes: {trained}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     run = _TreeRun(tree, out, progress_bar, log, options)
@@ -378,5 +385,5 @@ def train_tree(
         run.visit(node)
     _write_manifest(out, run.manifest)
     if export is not None:
-        run.export(Path(export))
+        run.export(Path(export), export_nodes)
     return run.manifest
