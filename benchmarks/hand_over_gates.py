@@ -1,7 +1,8 @@
 """The gates of a course that needs a jump: the walker alone, the jumper alone, and the walker handing over to the
 jumper before each tall box and taking back after it (the hand-over a meta-controller will use).
 
-    python benchmarks/hand_over_gates.py --walk runs/trees/steps_v1/walk.skill.pt --jump runs/trees/steps_v1/jump.skill.pt
+    python benchmarks/hand_over_gates.py                      # the shipped walk_v1 and jump_v1 (trees/steps_v1.yml)
+    python benchmarks/hand_over_gates.py --walk runs/trees/steps_v1/walk-<hash>.skill.pt --jump jump_v1
 
 Whole episodes on held-out layouts (seeds from ``--seed``, never used in training), each figure with its 95 %
 bootstrap interval: the share of tall and of low boxes cleared (over all boxes of all episodes), the success rate
@@ -24,6 +25,7 @@ import torch as th
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
 from sb3_skilltree.common.bootstrap import bootstrap_ci
+from sb3_skilltree.common.paths import pretrained_skill
 from sb3_skilltree.options import Skill, load_skill
 from sb3_skilltree.options.run_up import NOSE_OFFSET
 
@@ -169,8 +171,8 @@ def gates(rows: dict[str, dict[str, tuple[float, float, float]]]) -> list[tuple[
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--walk", type=Path, required=True, help="the walker's skill file")
-    parser.add_argument("--jump", type=Path, required=True, help="the jumper's skill file")
+    parser.add_argument("--walk", default="walk_v1", help="the walker: a shipped skill's name or a skill file")
+    parser.add_argument("--jump", default="jump_v1", help="the jumper: a shipped skill's name or a skill file")
     parser.add_argument("--course", default="SkillTree/CheetahSteps-v1")
     parser.add_argument("--env-kwargs", type=json.loads, default={}, help="JSON dict for gymnasium.make")
     parser.add_argument("--episodes", type=int, default=50, help="held-out layouts")
@@ -182,7 +184,7 @@ def main() -> None:
     args = parser.parse_args()
 
     th.set_num_threads(1)
-    walk, jump = load_skill(args.walk), load_skill(args.jump)
+    walk, jump = (load_skill(name if Path(name).is_file() else pretrained_skill(name)) for name in (args.walk, args.jump))
     env = gym.make(args.course, **args.env_kwargs)
     rule = HandOver(walk, jump, args.min_height, args.distance, args.hand_back_past)
     controllers: dict[str, Controller] = {

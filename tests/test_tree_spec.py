@@ -248,8 +248,11 @@ def test_hash_ignores_keys_left_at_their_defaults(tmp_path):
 
 def test_shipped_specs_are_valid():
     chain = load_tree_spec(ROOT / "trees" / "v0_skills.yml")
+    v1 = load_tree_spec(ROOT / "trees" / "steps_v1.yml")
     shipped = {path.name.removesuffix(".skill.pt") for path in paths.PRETRAINED.glob("*.skill.pt")}
-    assert set(chain.nodes) == shipped  # one node per shipped file
+    assert set(chain.nodes) | {"walk_v1", "jump_v1"} == shipped  # one spec node per shipped file
+    for name in ("walk_v1", "jump_v1"):  # made by train-tree from trees/steps_v1.yml: its spec hash is the node's
+        assert read_skill_metadata(paths.pretrained_skill(name))["skill"]["metadata"]["spec_hash"] == v1.node_hash(name)
     for node in chain.nodes.values():
         # The spec says what each shipped file's metadata records of the command that made it.
         recorded = read_skill_metadata(paths.pretrained_skill(node.name))["skill"]["metadata"]

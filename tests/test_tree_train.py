@@ -245,7 +245,8 @@ def test_the_v0_chain_builds_end_to_end_at_a_tiny_budget(tmp_path):
     spec.write_text(yaml.safe_dump(raw))
     export = tmp_path / "pretrained"
     assert main(["train-tree", str(spec), "--out", str(tmp_path / "out"), "--no-progress", "--export", str(export)]) == 0
-    shipped = sorted(path.name for path in paths.PRETRAINED.glob("*.skill.pt"))
+    shipped = sorted(f"{name}.skill.pt" for name in raw["nodes"])  # the v0 files (v1's come from trees/steps_v1.yml)
+    assert set(shipped) <= {path.name for path in paths.PRETRAINED.glob("*.skill.pt")}
     assert sorted(path.name for path in export.iterdir()) == shipped
     for name in shipped:
         skill = load_skill(export / name)

@@ -1,10 +1,12 @@
-# The walker and the jumper for SkillTree/CheetahSteps-v1 (docs/results.md, "Steps-v1: a course that needs a jump"):
-#   python -m sb3_skilltree train-tree trees/steps_v1.yml --out runs/trees/steps_v1 --eval-episodes 20
-# The jumper fine-tunes the walker on single tall boxes met at running speed: every episode starts after the walker's
-# own run-up (start_from), so the hand-over it learns is the one a meta-controller gives it.
+# The walker and the jumper for SkillTree/CheetahSteps-v1, shipped as pretrained walk_v1 and jump_v1:
+#   python -m sb3_skilltree train-tree trees/steps_v1.yml --eval-episodes 20 --export sb3_skilltree/pretrained \
+#     --export-nodes walk_v1 jump_v1
+# walk runs on flat ground; walk_v1 fine-tunes it on v1 courses of low boxes only; jump fine-tunes walk on v1 itself,
+# every episode starting after walk's run-up to the first tall box (the hand-over a meta-controller gives it) and
+# ending 1.5 m past that box; jump_v1 fine-tunes jump with a larger flip penalty. Figures: docs/results.md.
 name: steps_v1
-description: a walker, and a jumper fine-tuned from it on tall boxes reached at speed
-roots: [walk, jump]
+description: a walker for low boxes and a jumper for tall ones, for SkillTree/CheetahSteps-v1
+roots: [walk_v1, jump_v1]
 nodes:
   walk:
     algorithm: ddpg
@@ -13,14 +15,32 @@ nodes:
     hyperparams: ddpg
     steps: 80000
     seed: 0
+  walk_v1:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {num_low: 4, num_tall: 0, flip_penalty: 20.0}
+    hyperparams: ddpg
+    init_from: walk
+    overrides: {learning_starts: 1000}
+    steps: 100000
+    seed: 0
   jump:
     algorithm: ddpg
-    course: SkillTree/CheetahBox-v0
-    env_kwargs: {box_height: null, box_height_range: [0.45, 0.65], box_length: 0.5, box_x: 8.0, finish_x: 10.0,
-                 terminate_when_flipped: true, flip_penalty: 20.0}
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 20.0}
     hyperparams: ddpg
     init_from: walk
     start_from: {skill: walk, distance: [0.5, 2.5], min_height: 0.4, hand_back_past: 1.5, max_steps: 60}
+    overrides: {learning_starts: 1000, noise_std: 0.2}
+    steps: 100000
+    seed: 0
+  jump_v1:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 50.0}
+    hyperparams: ddpg
+    init_from: jump
+    start_from: {skill: walk, distance: [0.5, 2.5], min_height: 0.4, hand_back_past: 1.5, max_steps: 60}
     overrides: {learning_starts: 1000}
-    steps: 60000
+    steps: 100000
     seed: 0
