@@ -6,10 +6,10 @@ import pytest
 from stable_baselines3 import DDPG, DQN
 from stable_baselines3.common.monitor import Monitor
 
-from sb3_skilltree import NAF, SMDPReplayBuffer, load_skill
+from sb3_skilltree import NAF, OptionsWrapper, SMDPReplayBuffer, load_skill
 from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
 from sb3_skilltree.hyperparams import HyperparameterError
-from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training, smdp_options
 from sb3_skilltree.tree.spec import NodeSpec
 from sb3_skilltree.wrappers import ScaleReward
 
@@ -75,3 +75,26 @@ def test_overrides_may_set_the_zoo_noise_keys():
     bad = NodeSpec("x", "ddpg", "SkillTree/CheetahBox-v0", 100, overrides={"noise_type": "pink"})
     with pytest.raises(HyperparameterError, match="noise_type 'pink'"):
         node_setup(bad, n_actions=6)
+
+
+def test_node_training_leaf_trains_on_its_env_and_a_meta_on_options():
+    leaf = NodeSpec("walk", "ddpg", "SkillTree/CheetahWalk-v0", 10, hyperparams=str(hyperparams_file("ddpg")))
+    env = gym.make("SkillTree/CheetahWalk-v0")
+    setup, trained_on = node_training(leaf, env, [])
+    assert trained_on is env and setup.kwargs == node_setup(leaf, n_actions=6).kwargs | {
+        "action_noise": setup.kwargs["action_noise"]
+    }
+    meta = NodeSpec(
+        "top",
+        "dqn",
+        "SkillTree/CheetahSteps-v0",
+        10,
+        hyperparams=str(hyperparams_file("dqn")),
+        children=("walk",),
+        option_steps=4,
+    )
+    skills = [load_skill(pretrained_skill("walk"))]
+    setup, options = node_training(meta, gym.make("SkillTree/CheetahSteps-v0"), skills)
+    assert isinstance(options, OptionsWrapper) and options.option_steps == 4 and options.skill_names == ["walk"]
+    assert setup.algorithm is DQN and setup.kwargs["replay_buffer_class"] is SMDPReplayBuffer
+    assert setup.kwargs["replay_buffer_kwargs"] == {"gamma": setup.kwargs["gamma"]}

@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 from sb3_skilltree.evaluation import EpisodeStats, evaluate
 from sb3_skilltree.experiments.configs import Arm, arm_nodes
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
-from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training
 
 EVAL_SEED = 10_000
 EVAL_FIELDS = (
@@ -99,18 +99,11 @@ class RunContext:
         self.counter = LowLevelStepCounter(gym.make(arm.course, **arm.env_kwargs))
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
-        self.options: OptionsWrapper | None = None
         node, children = arm_nodes(arm, seed, hyperparams_dir)
-        if arm.is_meta:
-            self.setup = node_setup(node, None)
-            skills = [load_skill(child.pretrained) for child in children]  # type: ignore[arg-type]
-            self.options, self.kwargs = smdp_options(self.counter, skills, node.option_steps, self.setup.kwargs)
-            train_env: gym.Env = self.options
-        else:
-            self.setup = node_setup(node, int(np.prod(self.counter.action_space.shape)))  # type: ignore[arg-type]
-            self.kwargs = self.setup.kwargs
-            train_env = self.counter
-        self.algorithm, self.policy = self.setup.algorithm, self.setup.policy
+        skills = [load_skill(child.pretrained) for child in children]  # type: ignore[arg-type]
+        self.setup, train_env = node_training(node, self.counter, skills)
+        self.options = train_env if isinstance(train_env, OptionsWrapper) else None
+        self.kwargs = self.setup.kwargs
         # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
         # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
         self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps)
@@ -133,7 +126,7 @@ class RunContext:
 
     def make_model(self) -> BaseAlgorithm:
         """A fresh model on the run's env."""
-        return self.algorithm(self.policy, self.env, seed=self.seed, verbose=0, device="cpu", **self.kwargs)
+        return self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **self.kwargs)
 
     def evaluate(self, model: BaseAlgorithm, episodes: int) -> list[EpisodeStats]:
         """Deterministic episodes on the evaluation course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).

@@ -12,12 +12,13 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import gymnasium as gym
+import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.hyperparams import Wrappers, entry_kwargs, wrap_env, zoo_entry
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
-from sb3_skilltree.tree.spec import NodeSpec
+from sb3_skilltree.tree.nodes import NodeSpec
 
 
 class LowLevelStepCounter(gym.Wrapper):
@@ -94,3 +95,19 @@ def smdp_options(
         "replay_buffer_class": SMDPReplayBuffer,
         "replay_buffer_kwargs": {"gamma": gamma},
     }
+
+
+def node_training(node: NodeSpec, env: gym.Env, children: Sequence[Skill]) -> tuple[ModelSetup, gym.Env]:
+    """What a node trains on: a leaf on ``env`` itself, a meta-controller on SMDP options over ``children``.
+
+    :param node: a trained node (not a pretrained one)
+    :param env: its course (with whatever the caller wraps it in: a step counter, a run-up)
+    :param children: the frozen child skills (meta-controllers only), in ``node.children`` order
+    :return: the node's :func:`node_setup` (a meta-controller's kwargs extended by :func:`smdp_options`) and the env the
+        model trains on (``env``, or the :class:`~sb3_skilltree.options.OptionsWrapper` over it)
+    """
+    if node.is_leaf:
+        return node_setup(node, n_actions=int(np.prod(env.action_space.shape))), env  # type: ignore[arg-type]
+    setup = node_setup(node, n_actions=None)
+    options, kwargs = smdp_options(env, children, node.option_steps, setup.kwargs, node.include_last_skill)
+    return setup._replace(kwargs=kwargs), options

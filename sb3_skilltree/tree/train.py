@@ -33,7 +33,7 @@ from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate
 from sb3_skilltree.options import Skill, load_skill, save_skill
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
-from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, smdp_options
+from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
 
 MANIFEST = "manifest.json"
@@ -151,16 +151,10 @@ def train_node(
     if node.is_pretrained:
         raise ValueError(f"node {node.name!r} is a pretrained skill ({node.pretrained}): there is nothing to train")
     counter = LowLevelStepCounter(gym.make(node.course, **node.env_kwargs))
-    if node.is_leaf:
-        setup = node_setup(node, n_actions=int(np.prod(counter.action_space.shape)))  # type: ignore[arg-type]
-        env: gym.Env = with_run_up(counter, node, run_up_skill)
-        kwargs = setup.kwargs
-    else:
-        setup = node_setup(node, n_actions=None)
-        env, kwargs = smdp_options(counter, children, node.option_steps, setup.kwargs, node.include_last_skill)
+    setup, env = node_training(node, with_run_up(counter, node, run_up_skill), children)
 
     def make_model() -> BaseAlgorithm:
-        model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **kwargs)
+        model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **setup.kwargs)
         if init_from is not None:
             model.set_parameters(str(init_from), exact_match=True, device=model.device)
         return model
