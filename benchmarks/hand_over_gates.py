@@ -27,7 +27,7 @@ import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
 from sb3_skilltree.common.bootstrap import bootstrap_ci
 from sb3_skilltree.common.paths import pretrained_skill
 from sb3_skilltree.options import Skill, load_skill
-from sb3_skilltree.options.run_up import NOSE_OFFSET
+from sb3_skilltree.options.run_up import before_hand_over, past_hand_back
 
 #: A controller: (observation, the course) -> action, and a reset called at each episode's start.
 Controller = tuple[Callable[[np.ndarray, Any], np.ndarray], Callable[[], None]]
@@ -78,8 +78,8 @@ class HandOver:
         x = float(course.data.qpos[0])
         active = any(
             height >= self.min_height
-            and obstacle.x - self.distance <= x + NOSE_OFFSET
-            and x - 0.5 <= obstacle.end + self.hand_back_past
+            and not before_hand_over(x, obstacle.x, self.distance)
+            and not past_hand_back(x, obstacle.end, self.hand_back_past)
             for obstacle, height in zip(course.obstacles, course.obstacle_heights, strict=True)
         )
         return (self.jump if active else self.walk).predict(obs, deterministic=True)[0]

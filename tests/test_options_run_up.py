@@ -5,7 +5,7 @@ import torch as th
 
 from sb3_skilltree import load_skill
 from sb3_skilltree.common.paths import pretrained_skill
-from sb3_skilltree.options.run_up import NOSE_OFFSET, RunUp, RunUpConfig
+from sb3_skilltree.options.run_up import NOSE_OFFSET, RunUp, RunUpConfig, before_hand_over, past_hand_back
 
 TALL = {"box_height": None, "box_height_range": (0.5, 0.6), "box_length": 0.5, "box_x": 6.0, "terminate_when_flipped": True}
 
@@ -80,3 +80,11 @@ def test_bad_configs_and_envs(walk):
     env = RunUp(gym.make("SkillTree/CheetahBox-v0"), walk, RunUpConfig(min_height=0.9))
     with pytest.raises(ValueError, match=r"no obstacle at least 0\.9 m tall"):
         env.reset(seed=0)
+
+
+def test_hand_over_window_edges():
+    # The nose is NOSE_OFFSET ahead of the torso centre; the rear TORSO_HALF_LENGTH behind it.
+    assert before_hand_over(3.0 - NOSE_OFFSET - 1.01, obstacle_x=3.0, distance=1.0)
+    assert not before_hand_over(3.0 - NOSE_OFFSET - 1.0, obstacle_x=3.0, distance=1.0)
+    assert not past_hand_back(4.0 + 0.5 + 1.5, obstacle_end=4.0, hand_back_past=1.5)
+    assert past_hand_back(4.0 + 0.5 + 1.51, obstacle_end=4.0, hand_back_past=1.5)

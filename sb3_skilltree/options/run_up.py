@@ -20,12 +20,23 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_skilltree.common.checks import check_int, check_number
+from sb3_skilltree.envs.course import TORSO_HALF_LENGTH
 from sb3_skilltree.options.skill import Skill
 
 #: From the torso's centre to the front of the cheetah's head (m): the distance to an obstacle is measured from there.
 NOSE_OFFSET = 0.75
 #: How many times a reset may restart because the run-up itself flipped or ended before reaching the obstacle.
 MAX_RUN_UP_TRIES = 20
+
+
+def before_hand_over(x: float, obstacle_x: float, distance: float) -> bool:
+    """Whether the nose of a torso at ``x`` is still more than ``distance`` m before an obstacle's near face."""
+    return x + NOSE_OFFSET < obstacle_x - distance
+
+
+def past_hand_back(x: float, obstacle_end: float, hand_back_past: float) -> bool:
+    """Whether the rear of a torso at ``x`` is more than ``hand_back_past`` m past an obstacle's far end."""
+    return x - TORSO_HALF_LENGTH > obstacle_end + hand_back_past
 
 
 @dataclass(frozen=True)
@@ -125,7 +136,7 @@ class RunUp(gym.Wrapper):
             distance = float(self._rng.uniform(*self.config.distance))
             self.skill.reset()
             run_up_steps, ended = 0, False
-            while float(info["x_position"]) + NOSE_OFFSET < target[0] - distance:
+            while before_hand_over(float(info["x_position"]), target[0], distance):
                 action, _ = self.skill.predict(obs, deterministic=True)
                 obs, _, terminated, truncated, info = self.env.step(action)
                 run_up_steps += 1
@@ -141,8 +152,8 @@ class RunUp(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._steps += 1
-        rear = float(info["x_position"]) - 0.5  # the torso's rear (its capsule is 1 m long)
-        if not terminated and (rear > self._target_end + self.config.hand_back_past or self._steps >= self.config.max_steps):
+        handed_back = past_hand_back(float(info["x_position"]), self._target_end, self.config.hand_back_past)
+        if not terminated and (handed_back or self._steps >= self.config.max_steps):
             truncated = True
-            info["handed_back"] = rear > self._target_end + self.config.hand_back_past
+            info["handed_back"] = handed_back
         return obs, reward, terminated, truncated, info
