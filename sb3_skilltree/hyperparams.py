@@ -201,6 +201,14 @@ def algorithm_kwargs(
     return entry_kwargs(algorithm, zoo_entry(path, env_id), f"{path}: [{env_id}]", n_actions)
 
 
+def constructor_arguments(algorithm: type) -> set[str]:
+    """The keyword arguments of ``algorithm``'s constructor that hyperparameters may set (not ``policy``, ``env``).
+
+    :param algorithm: an SB3 algorithm class
+    """
+    return set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model"}
+
+
 def zoo_entry(path: str | Path, env_id: str) -> dict[str, Any]:
     """The zoo file's entry for ``env_id``, else its ``default`` entry, as read (nothing parsed yet).
 
@@ -229,7 +237,7 @@ def entry_kwargs(
     :raises HyperparameterError: unknown key (naming the key and the allowed keys), bad value
     """
     entry = dict(entry)
-    accepted = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model"}
+    accepted = constructor_arguments(algorithm)
     for key in entry:
         if key in UNSUPPORTED_KEYS:
             raise HyperparameterError(f"{where} key {key!r} needs code and is not supported by this reader")

@@ -291,3 +291,23 @@ def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):
     assert changed.node_hash("jumper") != before  # the run-up skill changed
     moved = load_tree_spec(write(tmp_path, text.replace("distance: [0.5, 1.0]", "distance: [0.5, 1.5]")))
     assert moved.node_hash("jumper") != before
+
+
+def test_hyperparameters_are_checked_before_any_training(tmp_path):
+    (tmp_path / "bad.yml").write_text("default:\n  learning_startz: 10\n")
+    text = (
+        "root: x\nnodes:"
+        + LEAVES
+        + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, hyperparams: bad.yml}\n"
+    )
+    with pytest.raises(TreeSpecError, match=r"node 'x': .*DDPG does not accept 'learning_startz'"):
+        load_tree_spec(write(tmp_path, text))
+    # An override of the noise's scale needs a noise for it to scale (hp.yml has no noise_type).
+    text = (
+        "root: x\nnodes:"
+        + LEAVES
+        + "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, hyperparams: hp.yml,\n"
+    )
+    text += "     overrides: {noise_std: 0.3}}\n"
+    with pytest.raises(TreeSpecError, match=r"node 'x': .*noise_std needs a noise_type"):
+        load_tree_spec(write(tmp_path, text))

@@ -16,7 +16,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_skilltree.common.algorithms import algorithm_class
-from sb3_skilltree.hyperparams import Wrappers, entry_kwargs, wrap_env, zoo_entry
+from sb3_skilltree.hyperparams import HyperparameterError, Wrappers, entry_kwargs, wrap_env, zoo_entry
 from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
 from sb3_skilltree.tree.nodes import NodeSpec
 
@@ -65,6 +65,8 @@ def node_setup(node: NodeSpec, n_actions: int | None) -> ModelSetup:
     algorithm = algorithm_class(node.algorithm)
     entry = zoo_entry(node.hyperparams, node.course) if node.hyperparams is not None else {}
     where = f"{node.hyperparams or 'no hyperparameter file'}: [{node.course}] with node {node.name!r}'s overrides"
+    if "noise_std" in node.overrides and "noise_type" not in {**entry, **node.overrides}:
+        raise HyperparameterError(f"{where}: noise_std needs a noise_type (the entry has none); add noise_type: normal")
     # A copy: SB3 constructors write into policy_kwargs (DDPG sets n_critics), and specs may share override dicts.
     kwargs, zoo = entry_kwargs(algorithm, {**entry, **copy.deepcopy(node.overrides)}, where, n_actions=n_actions)
     return ModelSetup(algorithm, str(zoo.get("policy", "MlpPolicy")), kwargs, zoo.get("env_wrapper", []))

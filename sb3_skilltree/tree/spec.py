@@ -39,24 +39,35 @@ or action space differs from its parent's course raises :class:`TreeSpecError`.
 
 from __future__ import annotations
 
-import inspect
 import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import yaml
 
 from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
+from sb3_skilltree.hyperparams import HyperparameterError, constructor_arguments
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.options.run_up import RunUpConfig
 from sb3_skilltree.options.skill_io import space_from_json
+from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.nodes import NodeSpec, TreeSpec, TreeSpecError, dependencies
 
-__all__ = ["NodeSpec", "TreeSpec", "TreeSpecError", "check_spaces", "dependencies", "load_tree_spec", "parse_node"]
+__all__ = [
+    "NodeSpec",
+    "TreeSpec",
+    "TreeSpecError",
+    "check_hyperparameters",
+    "check_spaces",
+    "dependencies",
+    "load_tree_spec",
+    "parse_node",
+]
 
 LEAF_ALGORITHMS = ("ddpg", "td3", "sac", "naf")
 META_ALGORITHMS = ("dqn",)
@@ -69,7 +80,7 @@ PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
 #: rl-zoo3 keys an override may set besides constructor arguments (they build ``action_noise``).
 NOISE_KEYS = frozenset({"noise_type", "noise_std"})
 #: Constructor arguments that a spec never sets (the trainer does).
-RESERVED_ARGUMENTS = frozenset({"policy", "env", "seed", "_init_setup_model", "replay_buffer_class", "replay_buffer_kwargs"})
+RESERVED_ARGUMENTS = frozenset({"seed", "replay_buffer_class", "replay_buffer_kwargs"})
 
 
 def _int(where: str, key: str, value: Any, low: int) -> int:
@@ -98,7 +109,7 @@ def _file(where: str, key: str, value: Any, base_dir: Path, by_name: Any) -> str
 def _check_overrides(where: str, algorithm: str, overrides: Any) -> dict[str, Any]:
     if not isinstance(overrides, Mapping):
         raise TreeSpecError(f"{where}: overrides must be a mapping of constructor arguments, got {overrides!r}")
-    accepted = (set(inspect.signature(algorithm_class(algorithm)).parameters) - RESERVED_ARGUMENTS) | NOISE_KEYS
+    accepted = (constructor_arguments(algorithm_class(algorithm)) - RESERVED_ARGUMENTS) | NOISE_KEYS
     for key in overrides:
         if key not in accepted:
             raise TreeSpecError(f"{where}: {algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}")
@@ -256,12 +267,13 @@ def _spaces(path: Path, node: NodeSpec) -> tuple[gym.Space, gym.Space]:
     return spaces
 
 
-def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> None:
+def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> dict[str, tuple[gym.Space, gym.Space]]:
     """Every child must act on its parent's course (same observation and action spaces), and every course must accept
     its ``env_kwargs``.
 
     :param path: what to name in error messages
     :param nodes: the nodes by name
+    :return: each node's (observation, action) spaces
     :raises TreeSpecError: a mismatch, naming the child, the parent and both spaces
     """
     by_course: dict[str, tuple[gym.Space, gym.Space]] = {}
@@ -281,6 +293,28 @@ def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> None:
                     f"{child_act}) does not match its parent {node.name!r} ({node.course}: observations {parent_obs}, "
                     f"actions {parent_act})"
                 )
+    return spaces
+
+
+def check_hyperparameters(
+    path: Path, nodes: Mapping[str, NodeSpec], spaces: Mapping[str, tuple[gym.Space, gym.Space]]
+) -> None:
+    """Build every trained node's model setup (its zoo entry with its overrides) now, so that a key the algorithm does
+    not accept fails before the first node trains, not when its own turn comes.
+
+    :param path: what to name in error messages
+    :param nodes: the nodes by name
+    :param spaces: their (observation, action) spaces, as :func:`check_spaces` returns them
+    :raises TreeSpecError: the reader's error, naming the node
+    """
+    for node in nodes.values():
+        if node.is_pretrained:
+            continue
+        n_actions = int(np.prod(spaces[node.name][1].shape)) if node.is_leaf else None  # type: ignore[arg-type]
+        try:
+            node_setup(node, n_actions)
+        except HyperparameterError as error:
+            raise TreeSpecError(f"{path}: node {node.name!r}: {error}") from None
 
 
 def _roots(path: Path, raw: Mapping[str, Any]) -> tuple[str, ...]:
@@ -318,5 +352,5 @@ def load_tree_spec(path: str | Path) -> TreeSpec:
     }
     _check_graph(path, roots, nodes)
     tree = TreeSpec(path=path, name=str(raw.get("name", path.stem)), roots=roots, nodes=nodes)
-    check_spaces(path, nodes)
+    check_hyperparameters(path, nodes, check_spaces(path, nodes))
     return tree
