@@ -230,13 +230,16 @@ class _TreeRun:
         self.manifest = _read_manifest(out)
         self.manifest.update(tree=str(tree.path), root=tree.root, roots=list(tree.roots), name=tree.name)
         self.skills: dict[str, Skill] = {}
+        self._files: dict[str, tuple[str, Path, Path]] = {}
         self.command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", "train-tree", str(tree.path)])
 
     def files(self, node: NodeSpec) -> tuple[str, Path, Path]:
-        """The node's hash, skill file and model file."""
-        node_hash = self.tree.node_hash(node.name)
-        stem = f"{node.name}-{node_hash[:12]}"
-        return node_hash, self.out / f"{stem}.skill.pt", self.out / f"{stem}.zip"
+        """The node's hash, skill file and model file (the hash reads files and recurses: computed once per run)."""
+        if node.name not in self._files:
+            node_hash = self.tree.node_hash(node.name)
+            stem = f"{node.name}-{node_hash[:12]}"
+            self._files[node.name] = (node_hash, self.out / f"{stem}.skill.pt", self.out / f"{stem}.zip")
+        return self._files[node.name]
 
     def reusable(self, node: NodeSpec) -> bool:
         """Whether the node's files from an earlier run match its spec hash (a leaf needs its model too)."""
@@ -318,8 +321,9 @@ class _TreeRun:
             self.log(f"[{node.name}] pretrained skill {node.pretrained}")
             self.skills[node.name] = load_skill(node.pretrained)  # type: ignore[arg-type]
         elif self.reusable(node):
-            self.log(f"[{node.name}] reusing {self.files(node)[1].name} (spec hash matches)")
-            self.skills[node.name] = load_skill(self.files(node)[1])
+            path = self.files(node)[1]
+            self.log(f"[{node.name}] reusing {path.name} (spec hash matches)")
+            self.skills[node.name] = load_skill(path)
         else:
             self.train(node)
 
