@@ -7,7 +7,9 @@ layout's boxes become geoms at its nominal place (:func:`layout_geoms`), which t
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 from xml.etree import ElementTree
 
@@ -26,6 +28,34 @@ BOX_RGBA = "0.30 0.45 0.80 1"
 SLOPE_RGBA = "0.35 0.65 0.40 1"
 #: HalfCheetah-v5's settings for MuJoCo's free camera (``camera_id=-1``).
 FREE_CAMERA_CONFIG: dict[str, float | int] = {"distance": 4.0}
+#: Beginnings of MuJoCo warnings about the cheetah's MJCF (Gymnasium's asset, kept byte for byte so that the courses
+#: stay step-for-step equal to HalfCheetah-v5) that compiling a course drops: they are not the user's to act on.
+ASSET_WARNINGS = ("compiler attribute 'settotalmass' is deprecated",)
+
+
+class MuJoCoWarning(UserWarning):
+    """A warning MuJoCo gave while compiling a course model (other than :data:`ASSET_WARNINGS`)."""
+
+
+@contextmanager
+def mujoco_warnings_to_python() -> Iterator[None]:
+    """Route MuJoCo's warnings to Python's :mod:`warnings` for the duration of the block.
+
+    MuJoCo's own handler prints each warning to stdout and appends it to ``MUJOCO_LOG.TXT`` in the working directory.
+    Inside the block a handler installed with ``mujoco.set_mju_user_warning`` collects them instead; on leaving,
+    :data:`ASSET_WARNINGS` are dropped and every other one is issued as a :class:`MuJoCoWarning` (so filters and
+    ``-W error`` apply). The previous handler is restored, so other MuJoCo users in the process are unaffected.
+    """
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        for message in messages:
+            if not message.startswith(ASSET_WARNINGS):
+                warnings.warn(f"MuJoCo: {message}", MuJoCoWarning, stacklevel=3)
 
 
 def camera_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -66,11 +96,14 @@ def course_mjcf(xml_path: str, obstacles: Sequence[Obstacle], layout: ShuffledBo
 def compile_model(root: ElementTree.Element, width: int, height: int) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """Compile an MJCF tree, with an offscreen buffer of at least ``width`` x ``height`` for renders.
 
+    MuJoCo's compiler warnings go through :func:`mujoco_warnings_to_python` (no console line, no ``MUJOCO_LOG.TXT``).
+
     :param root: the root ``<mujoco>`` element
     :param width: render width (pixels)
     :param height: render height (pixels)
     """
-    model = mujoco.MjModel.from_xml_string(ElementTree.tostring(root, encoding="unicode"))
+    with mujoco_warnings_to_python():
+        model = mujoco.MjModel.from_xml_string(ElementTree.tostring(root, encoding="unicode"))
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     return model, mujoco.MjData(model)
