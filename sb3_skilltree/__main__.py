@@ -1,4 +1,4 @@
-"""Command line: ``python -m sb3_skilltree {demo,courses,train-tree} ...``."""
+"""Command line: ``sb3-skilltree {demo,courses,train-tree,experiments,zoo} ...`` (or ``python -m sb3_skilltree``)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from sb3_skilltree.version import __version__
+
+#: Commands with a command line of their own, to which the rest of the arguments go unchanged.
+FORWARDED = {
+    "experiments": "the paper's experiments: every (arm, seed) trained and reported (sb3-skilltree experiments --help)",
+    "zoo": "rl-zoo3 with NAF, the courses and our hyperparameters: train, enjoy, record_video (sb3-skilltree zoo --help)",
+}
 
 
 def _courses(out: Path, seed: int) -> int:
@@ -28,12 +36,29 @@ def _courses(out: Path, seed: int) -> int:
     return 0
 
 
+def _forward(command: str, argv: list[str]) -> int:
+    """Run ``command``'s own entry point on ``argv``."""
+    if command == "experiments":
+        from sb3_skilltree.experiments.__main__ import main as experiments_main
+
+        return experiments_main(argv)
+    from sb3_skilltree.zoo.cli import main as zoo_main
+
+    return zoo_main(argv)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m sb3_skilltree``.
 
     :param argv: arguments (default: ``sys.argv[1:]``)
     """
-    parser = argparse.ArgumentParser(prog="python -m sb3_skilltree", description="Skill trees for HalfCheetah courses.")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in FORWARDED:
+        return _forward(argv[0], argv[1:])
+    parser = argparse.ArgumentParser(
+        prog="sb3-skilltree", description="Skill trees for HalfCheetah courses (also: python -m sb3_skilltree)."
+    )
+    parser.add_argument("--version", action="version", version=f"sb3-skilltree {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     demo = commands.add_parser("demo", help="the main job: a DQN meta-controller over the shipped skills vs flat DDPG")
     demo.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
@@ -66,6 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
+    for name, text in FORWARDED.items():  # listed in --help; main() hands them their arguments before parsing
+        commands.add_parser(name, help=text, add_help=False)
     args = parser.parse_args(argv)
     if args.command == "demo":
         from sb3_skilltree.demo import run_demo
@@ -103,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 export_nodes=args.export_nodes,
             )
         except NodeInterrupted as error:
-            command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *(sys.argv[1:] if argv is None else argv)])
+            command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *argv])
             print(
                 f"interrupted at step {error.num_timesteps} of {error.total_timesteps} of node {error.node!r} (checkpoint "
                 f"in {error.checkpoint_dir}); rerun the same command to resume:\n  {command}",

@@ -1,6 +1,11 @@
 """Helpers the course tests share."""
 
+import functools
+import os
+
+import gymnasium as gym
 import numpy as np
+import pytest
 
 from sb3_skilltree.envs import CheetahCourseEnv
 
@@ -14,3 +19,20 @@ def place(env: CheetahCourseEnv, x: float, z: float = 0.0, pitch: float = 0.0, v
     qpos[:3] = (x, z, pitch)
     qvel[0] = vx
     env.set_state(qpos, qvel)
+
+
+@functools.cache
+def gl_available() -> bool:
+    """Whether a course renders offscreen here (MUJOCO_GL defaults to egl)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        env = gym.make("SkillTree/CheetahWalk-v0", render_mode="rgb_array", width=64, height=48)
+        env.reset(seed=0)
+        env.render()
+        env.close()
+    except Exception:
+        return False
+    return True
+
+
+needs_gl = pytest.mark.skipif(not gl_available(), reason="no offscreen GL backend (set MUJOCO_GL=egl or osmesa)")

@@ -1,11 +1,9 @@
-import os
-
 import numpy as np
-import pytest
 
 from sb3_skilltree.__main__ import main
 from sb3_skilltree.envs import COURSE_IDS
 from sb3_skilltree.envs.preview import course_facts, format_course_table, render_overview
+from tests.course_helpers import needs_gl
 
 
 def test_course_table_lists_every_obstacle():
@@ -18,23 +16,6 @@ def test_course_table_lists_every_obstacle():
     assert steps["obstacles"] != course_facts("SkillTree/CheetahSteps-v0", seed=5)["obstacles"]
     box = course_facts("SkillTree/CheetahBox-v0", box_height=0.4, box_x=2.0)["obstacles"][0]
     assert (box["kind"], box["x"], box["height"]) == ("box", 2.0, 0.4)
-
-
-def _gl_available() -> bool:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    try:
-        import gymnasium as gym
-
-        env = gym.make("SkillTree/CheetahWalk-v0", render_mode="rgb_array", width=64, height=48)
-        env.reset(seed=0)
-        env.render()
-        env.close()
-    except Exception:
-        return False
-    return True
-
-
-needs_gl = pytest.mark.skipif(not _gl_available(), reason="no offscreen GL backend (set MUJOCO_GL=egl or osmesa)")
 
 
 @needs_gl

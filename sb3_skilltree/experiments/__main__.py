@@ -24,10 +24,12 @@ from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.runner import check_experiment, run_experiment
 from sb3_skilltree.hyperparams import HyperparameterError
+from sb3_skilltree.version import __version__
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sb3_skilltree.experiments", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action="version", version=f"sb3-skilltree {__version__}")
     parser.add_argument("name", help=f"experiment: {', '.join(EXPERIMENTS)}, or 'list'")
     parser.add_argument("--seeds", type=int, nargs="+", help="seeds of every arm (default: each arm's defaults, see 'list')")
     parser.add_argument("--arms", nargs="+", help="run only these arms (default: all)")

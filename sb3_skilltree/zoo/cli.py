@@ -12,10 +12,28 @@ from collections.abc import Sequence
 
 from sb3_skilltree.common.paths import hyperparams_file
 from sb3_skilltree.naf import NAF
-from sb3_skilltree.zoo.options import ZooOptions, flag_value, has_flag, train_options
+from sb3_skilltree.version import __version__
+from sb3_skilltree.zoo.options import ZooOptions, flag_value, has_flag, train_flags_help, train_options
 
 COMMANDS = ("train", "enjoy", "record_video")
 INSTALL_HINT = "rl-zoo3 is an optional extra: pip install 'sb3-skilltree[zoo]' (rl_zoo3, requests, pandas)"
+USAGE = f"usage: sb3-skilltree zoo {{{','.join(COMMANDS)}}} [rl-zoo3 arguments]  (or: python -m sb3_skilltree.zoo ...)"
+HELP = f"""{USAGE}
+
+rl-zoo3 with NAF registered (--algo naf), the SkillTree courses registered and this project's
+zoo_hyperparams/<algo>.yml as train's default --conf-file. Every rl-zoo3 flag works;
+'<command> --help' lists them.
+
+commands:
+  train          train an agent (rl_zoo3.train), with the flags below
+  enjoy          run a trained agent (rl_zoo3.enjoy)
+  record_video   record a trained agent to a video (rl_zoo3.record_video; needs the video extra and offscreen GL)
+
+{train_flags_help()}
+
+options:
+  -h, --help     show this help and exit
+  --version      show the version and exit"""
 
 
 def register_naf() -> None:
@@ -39,7 +57,8 @@ def zoo_argv(command: str, argv: Sequence[str]) -> list[str]:
     :param argv: the user's arguments after the command
     """
     args = list(argv)
-    if not has_flag(args, "--gym-packages"):
+    # record_video has no --gym-packages; it runs in this process, where importing this package registered the courses.
+    if command != "record_video" and not has_flag(args, "--gym-packages"):
         args += ["--gym-packages", "sb3_skilltree"]
     if command == "train" and not has_flag(args, "--conf-file", "-conf"):
         try:
@@ -71,10 +90,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: ``[command, *rl_zoo3_arguments]`` (default: ``sys.argv[1:]``)
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("-h", "--help"):
+        print(HELP)
+        return 0
+    if argv and argv[0] == "--version":
+        print(f"sb3-skilltree {__version__}")
+        return 0
     if not argv or argv[0] not in COMMANDS:
-        print(f"usage: python -m sb3_skilltree.zoo {{{','.join(COMMANDS)}}} [rl-zoo3 arguments]", file=sys.stderr)
+        given = f"unknown command {argv[0]!r}" if argv else "a command is required"
+        print(f"{USAGE}\nerror: {given}; 'sb3-skilltree zoo --help' lists the commands", file=sys.stderr)
         return 2
     command, rest = argv[0], argv[1:]
+    try:
+        return _run(command, rest)
+    except SystemExit as stop:  # rl-zoo3's argparse: --help (0) or a bad flag (2)
+        return stop.code if isinstance(stop.code, int) else 1
+
+
+def _run(command: str, rest: list[str]) -> int:
+    """Run one rl-zoo3 ``command`` with ``rest``, its arguments."""
     try:
         register_naf()
         if command == "train":
@@ -85,6 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{INSTALL_HINT} ({error})", file=sys.stderr)
         return 2
     options = ZooOptions()
+    if command == "train" and has_flag(rest, "-h", "--help"):
+        print(train_flags_help() + "\n")  # then rl-zoo3's own help, below
     if command == "train":
         try:
             options, rest = train_options(rest)

@@ -43,6 +43,23 @@ class ZooOptions:
     max_retry: int | None = 3
 
 
+#: Our ``train`` flags and their help (``zoo --help`` and ``zoo train --help`` list them).
+TRAIN_FLAGS: dict[str, str] = {
+    "--resume": "continue the latest run of --algo on --env under -f from its newest checkpoint and replay buffer",
+    "--heartbeat-interval SECONDS": "-optimize: seconds between heartbeats of a running trial (default 60)",
+    "--grace-period SECONDS": "-optimize: fail a trial whose heartbeat stopped this long ago (default: twice the interval)",
+    "--max-retry N": "-optimize: re-run the trial of a dead worker at most N times (default 3; -1: no limit)",
+}
+
+
+def train_flags_help() -> str:
+    """The help section of :data:`TRAIN_FLAGS`, aligned like argparse's."""
+    width = max(map(len, TRAIN_FLAGS)) + 2
+    lines = ["sb3-skilltree flags for train (removed before rl-zoo3 parses the rest):"]
+    lines += [f"  {flag:<{width}}{text}" for flag, text in TRAIN_FLAGS.items()]
+    return "\n".join(lines)
+
+
 def has_flag(argv: Sequence[str], *names: str) -> bool:
     """Whether ``argv`` gives one of the flags ``names`` (``--flag value`` or ``--flag=value``)."""
     return any(arg == name or arg.startswith(name + "=") for arg in argv for name in names)
