@@ -34,6 +34,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     r"""HalfCheetah on a course of obstacles: the engine behind every ``SkillTree/*`` environment.
 
     ## Description
+
     Gymnasium's HalfCheetah-v5 (same model, dynamics, actions and base reward) running along the x axis
     over a course described by data: an ordered list of :class:`BoxObstacle` (a box to jump onto or over)
     and :class:`SlopeObstacle` (a ramp up to a plateau) specs, placed at ``x`` metres ahead of the torso's
@@ -49,10 +50,12 @@ class CheetahCourseEnv(HalfCheetahEnv):
     registered courses use boxes 0.1--0.35 m tall (up to ~60 % of the hip height) and slopes rising ~0.7 m.
 
     ## Action Space
+
     ``Box(-1, 1, (6,), float32)``: the torques of HalfCheetah-v5. An action containing NaN or inf raises
     ``ValueError`` before it reaches the simulation.
 
     ## Observation Space
+
     ``Box(-inf, inf, (17 + terrain_scan,), float64)``: HalfCheetah-v5's observation (``qpos[1:]``, ``qvel``)
     followed by the terrain scan, the absolute terrain height (m) at ``terrain_scan`` points evenly spaced
     ahead of the torso, at ``x_position + terrain_scan_range * (i + 1) / terrain_scan``. Heights come from the
@@ -61,6 +64,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     HalfCheetah-v5's observation; ``exclude_current_positions_from_observation=False`` prepends ``rootx``.
 
     ## Rewards
+
     ``reward_mode`` selects one of the paper's variants (see :mod:`sb3_skilltree.envs.rewards`):
     ``"dense"`` (HalfCheetah-v5's ``forward - ctrl``, the default), ``"box_bonus"`` (+ ``stand_bonus`` per
     step standing stably on an obstacle: torso above its top by ``STAND_CLEARANCE``, pitch under
@@ -71,6 +75,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     (``reward_forward``, ``reward_ctrl``, ``reward_stand``, ``reward_jump``, ``reward_clear``, ``reward_flip``).
 
     ## Metrics (in ``info`` at every step)
+
     ``x_position``, ``x_velocity``; ``obstacles_cleared``: obstacles whose far end (a box's far face, a
     slope's top) the whole torso has passed *while not flipped*; ``flipped``: the torso pitch, wrapped to
     (-180, 180] degrees, exceeds ``flip_angle`` (the paper's Fig 8 failure: on its back); ``is_success``:
@@ -82,9 +87,11 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ``finish_x`` (m, or ``None``).
 
     ## Starting State
+
     As HalfCheetah-v5: uniform noise of ``reset_noise_scale`` on ``qpos``, Gaussian on ``qvel``.
 
     ## Episode End
+
     Truncation after ``max_episode_steps`` of the registration (1000 for the v0 courses) by Gymnasium's
     ``TimeLimit``, and by the env itself after ``max_steps`` steps when set. Termination when flipped if
     ``terminate_when_flipped``, on success if ``terminate_on_success``, and when MuJoCo reports the
@@ -93,6 +100,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ``RuntimeWarning``; with ``on_unstable="raise"`` it raises ``RuntimeError``.
 
     ## Arguments
+
     :param obstacles: the course, a sequence of obstacle specs (any order; they must not overlap)
     :param reward_mode: ``"dense"``, ``"box_bonus"``, ``"jump"``, ``"no_torque"`` or ``"sparse"``
     :param terminate_when_flipped: end the episode when the cheetah flips
@@ -122,6 +130,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
     :param kwargs: passed to ``MujocoEnv`` (``render_mode``, ``width``, ``height``, ``camera_name``, ...)
 
     ## Version History
+
     * v0: initial release.
     * v1 courses (``CheetahSteps-v1``): per-episode ``layout``, ``max_steps``, the layout in reset ``info``.
     """
@@ -314,6 +323,11 @@ class CheetahCourseEnv(HalfCheetahEnv):
         )
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
+        """Apply ``action`` for ``frame_skip`` MuJoCo steps: Gymnasium's ``step``, with the rewards, ``info`` and episode
+        ends that the class docstring describes.
+
+        :raises ValueError: the action contains NaN or inf
+        """
         # This is the hot path (a HalfCheetah step is ~40 us): plain floats, cached attributes, one info dict.
         ctrl_cost = self.control_cost(action)
         if not math.isfinite(ctrl_cost) and not np.all(np.isfinite(action)):

@@ -32,7 +32,7 @@ EXPLORATION_NOISES = (None, "P")
 LOSS_TYPES = ("mse", "huber")
 #: The integer arguments and their smallest values (``gradient_steps=-1``: as many as env steps collected)
 INT_ARGUMENTS = {"buffer_size": 1, "batch_size": 1, "learning_starts": 0, "gradient_steps": -1, "n_steps": 1}
-#: |mu| above this counts as saturated in ``train/mu_saturated`` (tanh's slope there is below 0.02)
+#: ``|mu|`` above this counts as saturated in ``train/mu_saturated`` (tanh's slope there is below 0.02)
 MU_SATURATION = 0.99
 
 
