@@ -6,7 +6,7 @@ PIP := $(PY) -m pip
 TORCH := torch==2.13.0
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint format type bench courses experiments clean
+.PHONY: demo test lint format type docs bench courses experiments clean
 
 # torch first, pinned: a bare `torch` requirement with nothing installed pulls a multi-GB CUDA build.
 $(VENV)/.base: pyproject.toml
@@ -21,6 +21,10 @@ $(VENV)/.demo: $(VENV)/.base
 
 $(VENV)/.dev: $(VENV)/.base
 	$(PIP) install --quiet -e ".[dev,plots,zoo]"
+	touch $@
+
+$(VENV)/.docs: $(VENV)/.base
+	$(PIP) install --quiet -e ".[docs]"
 	touch $@
 
 demo: $(VENV)/.demo
@@ -47,8 +51,12 @@ format: $(VENV)/.dev
 type: $(VENV)/.dev
 	$(VENV)/bin/mypy sb3_skilltree
 
+# The API reference from the docstrings (docs/api), warnings as errors: docs/_build/html/index.html.
+docs: $(VENV)/.docs
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs/api docs/_build/html
+
 bench: $(VENV)/.dev
 	$(PY) benchmarks/env_speed.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache demo_out
+	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache demo_out docs/_build
