@@ -36,6 +36,36 @@ def _courses(out: Path, seed: int) -> int:
     return 0
 
 
+def _record_video(args: argparse.Namespace) -> int:
+    """``record-video``: one episode of a skill or tree to an MP4 and a GIF; 2 on bad input, 1 when it cannot record."""
+    import json
+
+    from sb3_skilltree.video import record_video, resolve_skill
+
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        if not isinstance(env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        skill = resolve_skill(args.skill)
+        out = args.out or Path("videos") / f"{skill.name}.mp4"
+        width, height = args.size
+        recording = record_video(skill, args.env, out, args.seed, args.steps, env_kwargs, width, height, gif=not args.no_gif)
+    except (ValueError, TypeError, FileNotFoundError, IsADirectoryError, PermissionError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except (ImportError, RuntimeError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    info = recording.info
+    print(
+        f"{recording.frames} frames -> {recording.mp4}"
+        + (f" and {recording.gif}" if recording.gif else "")
+        + f" (obstacles cleared {info.get('obstacles_cleared')}, success {info.get('is_success')}, "
+        f"flipped {info.get('flipped')})"
+    )
+    return 0
+
+
 def _forward(command: str, argv: list[str]) -> int:
     """Run ``command``'s own entry point on ``argv``."""
     if command == "experiments":
@@ -67,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     demo.add_argument("--option-steps", type=int, default=10, help="low-level steps per meta-step")
     demo.add_argument("--episodes", type=int, default=20, help="evaluation episodes per controller")
     demo.add_argument("--no-figure", action="store_true", help="skip the PNG")
+    demo.add_argument("--no-video", action="store_true", help="skip the clip (MP4 and GIF)")
     tree = commands.add_parser("train-tree", help="train a skill tree from its YAML spec, bottom-up, reusing trained nodes")
     tree.add_argument("spec", type=Path, help="tree spec, e.g. trees/steps.yml")
     tree.add_argument("--out", type=Path, default=None, help="output folder (default: runs/trees/<spec name>)")
@@ -88,6 +119,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--export", type=Path, default=None, help="also copy each trained node's skill file to DIR/<node>.skill.pt"
     )
     tree.add_argument("--export-nodes", nargs="+", default=None, help="with --export: only these nodes")
+    video = commands.add_parser(
+        "record-video", help="run a skill or tree for one episode and write an MP4 and a GIF (the video extra, offscreen GL)"
+    )
+    video.add_argument("skill", help="a skill file (.skill.pt) or a shipped skill's name (walk_v1)")
+    video.add_argument("--env", required=True, help="course id, e.g. SkillTree/CheetahSteps-v1")
+    video.add_argument("--out", type=Path, default=None, help="the MP4 (default: videos/<skill>.mp4); the GIF goes beside it")
+    video.add_argument("--seed", type=int, default=0, help="reset seed (decides the layout)")
+    video.add_argument("--steps", type=int, default=1000, help="at most this many steps")
+    video.add_argument("--env-kwargs", default="{}", help="JSON kwargs for gymnasium.make, e.g. '{\"num_tall\": 3}'")
+    video.add_argument("--size", type=int, nargs=2, default=(480, 360), metavar=("WIDTH", "HEIGHT"), help="frame size")
+    video.add_argument("--no-gif", action="store_true", help="only the MP4")
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
@@ -97,7 +139,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "demo":
         from sb3_skilltree.demo import run_demo
 
-        run_demo(args.out, args.meta_steps, args.option_steps, args.episodes, args.seed, figure=not args.no_figure)
+        run_demo(
+            args.out,
+            args.meta_steps,
+            args.option_steps,
+            args.episodes,
+            args.seed,
+            figure=not args.no_figure,
+            video=not args.no_video,
+        )
         return 0
     if args.command == "train-tree":
         import shlex
@@ -139,6 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 130
         print(f"trained {len(manifest['nodes'])} nodes; manifest in {out}")
         return 0
+    if args.command == "record-video":
+        return _record_video(args)
     return _courses(args.out, args.seed)
 
 

@@ -4,7 +4,8 @@
 ``sb3_skilltree/pretrained/``, trains an SMDP-exact DQN meta-controller over them on ``SkillTree/CheetahSteps-v0``
 (randomised step heights), then evaluates the tree, each skill alone and the flat DDPG baselines on the same
 seeded layouts, prints the table and writes ``demo_out/demo.png`` (a filmstrip of the tree on the course and
-the skill it chose along the way) and ``demo_out/results.json``.
+the skill it chose along the way), ``demo_out/demo.mp4`` and ``demo.gif`` (a clip of the tree naming the skill
+acting in each frame; the video extra and a GL backend) and ``demo_out/results.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from sb3_skilltree.evaluation import EpisodeStats, Predict, evaluate, format_sum
 from sb3_skilltree.hyperparams import algorithm_kwargs
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill, read_low_level_steps
 from sb3_skilltree.tree.build import LowLevelStepCounter, smdp_options
+from sb3_skilltree.video import record_video
 
 COURSE = "SkillTree/CheetahSteps-v0"
 SKILLS = ("walk", "jump")
@@ -134,6 +136,7 @@ def run_demo(
     pretrained: str | Path = PRETRAINED,
     progress_bar: bool = True,
     figure: bool = True,
+    video: bool = True,
 ) -> dict[str, Any]:
     """Train the meta-controller over the shipped skills and compare it with the flat baselines.
 
@@ -145,6 +148,7 @@ def run_demo(
     :param pretrained: folder with ``walk``/``jump``/baseline ``.skill.pt`` files
     :param progress_bar: show the training progress bar
     :param figure: write the PNG (needs an offscreen GL backend and matplotlib)
+    :param video: write the clip (needs an offscreen GL backend and the video extra)
     :return: the results (also written to ``out/results.json``)
     """
     out, pretrained = Path(out), Path(pretrained)
@@ -192,4 +196,10 @@ def run_demo(
             print(f"figure -> {write_figure(tree, out / 'demo.png', seed=10_000)}")
         except Exception as error:  # no GL backend: the table stands on its own
             print(f"could not render the figure ({type(error).__name__}: {error}); set MUJOCO_GL=egl or osmesa")
+    if video:
+        try:
+            clip = record_video(tree, COURSE, out / "demo.mp4", seed=10_000, max_steps=250, width=320, height=240)
+            print(f"clip -> {clip.mp4} and {clip.gif}")
+        except (ImportError, RuntimeError, OSError) as error:  # no video extra or no GL: the table stands on its own
+            print(f"no clip: {error}")
     return results

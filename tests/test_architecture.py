@@ -30,6 +30,7 @@ LAYERS: dict[str, int] = {
     "sb3_skilltree.tree": 4,
     "sb3_skilltree.experiments": 5,
     "sb3_skilltree.demo": 5,
+    "sb3_skilltree.video": 5,
     "sb3_skilltree.zoo": 6,
     "sb3_skilltree.__main__": 6,
     "sb3_skilltree": 6,
