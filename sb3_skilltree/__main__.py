@@ -119,6 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--export", type=Path, default=None, help="also copy each trained node's skill file to DIR/<node>.skill.pt"
     )
     tree.add_argument("--export-nodes", nargs="+", default=None, help="with --export: only these nodes")
+    tree.add_argument(
+        "--tensorboard-log", type=Path, default=None, help="TensorBoard folder: one run per node, with the course metrics"
+    )
     video = commands.add_parser(
         "record-video", help="run a skill or tree for one episode and write an MP4 and a GIF (the video extra, offscreen GL)"
     )
@@ -178,6 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 eval_episodes=args.eval_episodes,
                 export=args.export,
                 export_nodes=args.export_nodes,
+                tensorboard_log=args.tensorboard_log,
             )
         except NodeInterrupted as error:
             command = shlex.join([Path(sys.executable).name, "-m", "sb3_skilltree", *argv])

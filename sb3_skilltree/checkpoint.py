@@ -241,6 +241,7 @@ def learn_resumable(
     progress_bar: bool = False,
     extra_state: Callable[[], dict[str, Any]] | None = None,
     restore_extra_state: Callable[[dict[str, Any]], None] | None = None,
+    tb_log_name: str = "run",
 ) -> BaseAlgorithm:
     """``model_factory().learn(total_timesteps)``, checkpointed to ``checkpoint_dir`` and resumed from it.
 
@@ -255,6 +256,8 @@ def learn_resumable(
     :param progress_bar: show SB3's progress bar
     :param extra_state: returns JSON-able state to save with each checkpoint (e.g. a step counter)
     :param restore_extra_state: called with that state when a checkpoint is loaded
+    :param tb_log_name: ``learn``'s TensorBoard run name (with the model's ``tensorboard_log``); a resumed run goes
+        on writing to the latest run of that name
     :return: the trained model
     :raises TypeError: ``total_timesteps`` or ``checkpoint_freq`` is not an integer
     :raises ValueError: ``total_timesteps`` or ``checkpoint_freq`` < 1, or a checkpoint from another algorithm or
@@ -288,6 +291,7 @@ def learn_resumable(
             callback=CallbackList([*_callback_list(callback), checkpoints]),
             reset_num_timesteps=state is None,
             progress_bar=progress_bar,
+            tb_log_name=tb_log_name,
         )
         if flag.signum is not None:
             raise TrainingInterrupted(checkpoints.saved_at, total_timesteps, directory, flag.signum)

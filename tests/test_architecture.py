@@ -24,6 +24,7 @@ LAYERS: dict[str, int] = {
     "sb3_skilltree.naf": 1,
     "sb3_skilltree.evaluation": 1,
     "sb3_skilltree.checkpoint": 1,
+    "sb3_skilltree.callbacks": 1,
     "sb3_skilltree.common.algorithms": 2,
     "sb3_skilltree.hyperparams": 2,
     "sb3_skilltree.options": 3,

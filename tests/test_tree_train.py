@@ -119,8 +119,8 @@ def test_interrupted_node_resumes_with_its_low_level_steps(spec_path, tmp_path, 
 
     def learn_resumable(make_model, total, checkpoint_dir, **kwargs):
         node = Path(checkpoint_dir).name.rsplit("-", 1)[0]
-        callback = SignalAt(interrupt[node]) if node in interrupt else None
-        model = real(make_model, total, checkpoint_dir, callback=callback, **kwargs)
+        callbacks = [kwargs.pop("callback"), *([SignalAt(interrupt[node])] if node in interrupt else [])]
+        model = real(make_model, total, checkpoint_dir, callback=callbacks, **kwargs)
         finished[node] = model.replay_buffer
         return model
 

@@ -42,6 +42,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--hyperparams-dir", help="folder of <algorithm>.yml zoo files (default: zoo_hyperparams/)")
     parser.add_argument("--report-only", action="store_true", help="only write the report from finished runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--tensorboard-log",
+        help="TensorBoard folder: one run per (arm, seed) under <folder>/<experiment>/, with course metrics",
+    )
     return parser
 
 
@@ -75,7 +79,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.report_only:
         try:
             run_experiment(
-                experiment, seeds, args.runs_dir, args.workers, args.checkpoint_freq, progress_bar=not args.no_progress
+                experiment,
+                seeds,
+                args.runs_dir,
+                args.workers,
+                args.checkpoint_freq,
+                progress_bar=not args.no_progress,
+                tensorboard_log=args.tensorboard_log,
             )
         except (KeyboardInterrupt, TrainingInterrupted):
             print(

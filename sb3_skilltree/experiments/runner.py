@@ -26,6 +26,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skilltree.callbacks import CourseMetricsCallback
 from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.checks import check_int
@@ -183,11 +184,13 @@ class _RunClock:
 def _callbacks(
     experiment: Experiment, arm: Arm, seed: int, context: RunContext, directory: Path, progress_bar: bool, position: int
 ) -> list[BaseCallback]:
-    """The run's evaluation callback (every ``eval_interval`` low-level steps) and its progress bar."""
+    """The run's evaluation callback (every ``eval_interval`` low-level steps), its course metrics for SB3's logger
+    and its progress bar."""
     per_meta_step = arm.option_steps if arm.is_meta else 1  # intervals are given in low-level steps
     evaluations = directory / "evaluations.csv"
     callbacks: list[BaseCallback] = [
-        EvaluationCallback(context, max(1, experiment.eval_interval // per_meta_step), experiment.eval_episodes, evaluations)
+        EvaluationCallback(context, max(1, experiment.eval_interval // per_meta_step), experiment.eval_episodes, evaluations),
+        CourseMetricsCallback(),
     ]
     if progress_bar:
         callbacks.append(ProgressCallback(f"{experiment.name}/{arm.name}/seed{seed}", arm.steps, position))
@@ -212,6 +215,7 @@ def run_one(
     checkpoint_freq: int = 5000,
     progress_bar: bool = True,
     position: int = 0,
+    tensorboard_log: str | Path | None = None,
 ) -> dict[str, Any]:
     """Train and evaluate one (arm, seed), resuming from its checkpoint; a finished run is only read back.
 
@@ -222,6 +226,7 @@ def run_one(
     :param checkpoint_freq: low-level steps between checkpoints
     :param progress_bar: show a progress bar
     :param position: line of the progress bar
+    :param tensorboard_log: TensorBoard folder: the run logs to ``<folder>/<experiment>/<arm>_seed<seed>_1``
     :return: the result (also in ``result.json``)
     """
     directory = run_dir(runs_dir, experiment, arm, seed)
@@ -232,7 +237,8 @@ def run_one(
     checkpoint = read_checkpoint(directory / "checkpoints")
     resume_state = dict(checkpoint.get("extra", {})) if checkpoint else None
     truncate_evaluations(directory / "evaluations.csv", int(checkpoint["num_timesteps"]) if checkpoint else 0)
-    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir)
+    tensorboard = None if tensorboard_log is None else str(Path(tensorboard_log) / experiment.name)
+    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard)
     clock = _RunClock(context, resume_state)
     per_meta_step = arm.option_steps if arm.is_meta else 1  # checkpoint_freq is given in low-level steps
     model = learn_resumable(
@@ -243,6 +249,7 @@ def run_one(
         callback=_callbacks(experiment, arm, seed, context, directory, progress_bar, position),
         extra_state=clock.extra_state,
         restore_extra_state=clock.restore,
+        tb_log_name=f"{arm.name}_seed{seed}",
     )
     rows = evaluation_rows(context.evaluate(model, experiment.final_episodes), model.num_timesteps, context.counter.steps)
     result = {
@@ -272,6 +279,7 @@ class RunJob:
     :param progress_bar: show a progress bar
     :param slots: queue of free progress-bar lines (a manager proxy shared by the workers)
     :param stop: event set on an interrupt (a manager proxy): queued jobs then return at once
+    :param tensorboard_log: TensorBoard folder (None: none)
     """
 
     experiment: Experiment
@@ -282,6 +290,7 @@ class RunJob:
     progress_bar: bool
     slots: Any
     stop: Any
+    tensorboard_log: str | None = None
 
 
 def _job(job: RunJob) -> dict[str, Any] | None:
@@ -289,7 +298,16 @@ def _job(job: RunJob) -> dict[str, Any] | None:
         return None
     position = job.slots.get()
     try:
-        return run_one(job.experiment, job.arm, job.seed, job.runs_dir, job.checkpoint_freq, job.progress_bar, position)
+        return run_one(
+            job.experiment,
+            job.arm,
+            job.seed,
+            job.runs_dir,
+            job.checkpoint_freq,
+            job.progress_bar,
+            position,
+            job.tensorboard_log,
+        )
     finally:
         job.slots.put(position)
 
@@ -309,6 +327,7 @@ def run_experiment(
     checkpoint_freq: int = 5000,
     progress_bar: bool = True,
     log: Callable[[str], None] = print,
+    tensorboard_log: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Run every (arm, seed) of ``experiment``, ``workers`` processes at a time (default: one per core).
 
@@ -319,6 +338,8 @@ def run_experiment(
     :param checkpoint_freq: low-level steps between checkpoints
     :param progress_bar: show one progress bar per run
     :param log: where messages go
+    :param tensorboard_log: TensorBoard folder: one run per (arm, seed) under ``<folder>/<experiment>/``, with SB3's
+        figures, the course metrics, a meta-controller's skill choices and each evaluation (``eval/``)
     :return: the results of every run
     :raises KeyboardInterrupt: on Ctrl-C or SIGTERM, once every running run has written its checkpoint
     """
@@ -331,9 +352,10 @@ def run_experiment(
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     if workers == 1:
         for arm, seed in todo:
-            run_one(experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar)
+            run_one(experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar, tensorboard_log=tensorboard_log)
     elif todo:
-        _run_pool(experiment, todo, runs_dir, workers, checkpoint_freq, progress_bar)
+        tensorboard = None if tensorboard_log is None else str(tensorboard_log)
+        _run_pool(experiment, todo, runs_dir, workers, checkpoint_freq, progress_bar, tensorboard)
     return [json.loads((run_dir(runs_dir, experiment, a, s) / RESULT).read_text()) for a, s in jobs]
 
 
@@ -356,6 +378,7 @@ def _run_pool(
     workers: int,
     checkpoint_freq: int,
     progress_bar: bool,
+    tensorboard_log: str | None = None,
 ) -> None:
     """Run ``todo`` in ``workers`` spawned processes; on SIGINT/SIGTERM, stop them all after their checkpoints."""
     context = get_context("spawn")  # fresh interpreters: no forked torch/MuJoCo state
@@ -367,7 +390,9 @@ def _run_pool(
         previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
         try:
             futures: list[Future] = [
-                pool.submit(_job, RunJob(experiment, a, s, str(runs_dir), checkpoint_freq, progress_bar, slots, stop))
+                pool.submit(
+                    _job, RunJob(experiment, a, s, str(runs_dir), checkpoint_freq, progress_bar, slots, stop, tensorboard_log)
+                )
                 for a, s in todo
             ]
             errors = [f.exception() for f in futures]

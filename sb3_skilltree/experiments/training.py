@@ -16,6 +16,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
+from sb3_skilltree.callbacks import record_evaluation
 from sb3_skilltree.evaluation import EpisodeStats, evaluate
 from sb3_skilltree.experiments.configs import Arm, arm_nodes
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
@@ -90,12 +91,19 @@ class RunContext:
     :param resume_state: the checkpoint's ``extra`` state when resuming (``monitor_lines`` cuts ``monitor.csv``
         back to the episodes the checkpoint knows), None for a fresh run
     :param hyperparams_dir: folder of the zoo files
+    :param tensorboard_log: the model's TensorBoard folder (None: none)
     """
 
     def __init__(
-        self, arm: Arm, seed: int, directory: Path, resume_state: dict[str, Any] | None, hyperparams_dir: str | None = None
+        self,
+        arm: Arm,
+        seed: int,
+        directory: Path,
+        resume_state: dict[str, Any] | None,
+        hyperparams_dir: str | None = None,
+        tensorboard_log: str | None = None,
     ) -> None:
-        self.arm, self.seed = arm, seed
+        self.arm, self.seed, self.tensorboard_log = arm, seed, tensorboard_log
         self.counter = LowLevelStepCounter(gym.make(arm.course, **arm.env_kwargs))
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
@@ -126,7 +134,10 @@ class RunContext:
 
     def make_model(self) -> BaseAlgorithm:
         """A fresh model on the run's env."""
-        return self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **self.kwargs)
+        kwargs = dict(self.kwargs)
+        if self.tensorboard_log is not None:
+            kwargs["tensorboard_log"] = self.tensorboard_log
+        return self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **kwargs)
 
     def evaluate(self, model: BaseAlgorithm, episodes: int) -> list[EpisodeStats]:
         """Deterministic episodes on the evaluation course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).
@@ -229,6 +240,15 @@ class EvaluationCallback(BaseCallback):
         if self.num_timesteps >= self.next_eval:
             stats = self.context.evaluate(self.model, self.episodes)
             write_rows(self.path, evaluation_rows(stats, self.num_timesteps, self.context.counter.steps))
+            record_evaluation(
+                self.model,
+                {
+                    "mean_return": float(np.mean([s.episode_return for s in stats])),
+                    "success_rate": float(np.mean([s.success for s in stats])),
+                    "flip_rate": float(np.mean([s.flipped for s in stats])),
+                    "mean_obstacles_cleared": float(np.mean([s.obstacles_cleared for s in stats])),
+                },
+            )
             self.next_eval += self.interval
         return True
 

@@ -28,6 +28,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 
+from sb3_skilltree.callbacks import CourseMetricsCallback, record_evaluation
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate
@@ -104,7 +105,7 @@ def _learn(
     """Train ``node.steps`` steps, through :func:`learn_resumable` if there is a checkpoint folder."""
     if checkpoint_dir is None:
         model = make_model()
-        return model.learn(node.steps, progress_bar=progress_bar)
+        return model.learn(node.steps, callback=CourseMetricsCallback(), progress_bar=progress_bar, tb_log_name=node.name)
     clock = {"before": 0.0, "start": time.time()}
 
     def extra_state() -> dict[str, Any]:
@@ -119,9 +120,11 @@ def _learn(
         node.steps,
         checkpoint_dir,
         checkpoint_freq=checkpoint_freq,
+        callback=CourseMetricsCallback(),
         progress_bar=progress_bar,
         extra_state=extra_state,
         restore_extra_state=restore,
+        tb_log_name=node.name,
     )
 
 
@@ -133,6 +136,7 @@ def train_node(
     checkpoint_freq: int = 10_000,
     init_from: str | Path | None = None,
     run_up_skill: Skill | None = None,
+    tensorboard_log: str | Path | None = None,
 ) -> TrainedNode:
     """Train one node: a leaf on its course, or a DQN meta-controller over ``children`` (SMDP-exact).
 
@@ -145,6 +149,8 @@ def train_node(
     :param init_from: an SB3 ``.zip`` of the same algorithm whose parameters (networks and optimisers) a leaf starts
         from (``node.init_from``'s model)
     :param run_up_skill: ``node.start_from``'s skill, which runs up to the obstacle at the start of every episode
+    :param tensorboard_log: TensorBoard folder (runs named after the node): SB3's figures, the course metrics and
+        skill choices of :class:`~sb3_skilltree.callbacks.CourseMetricsCallback`
     :return: the frozen skill, its model and the low-level env steps it took
     :raises TrainingInterrupted: on SIGINT/SIGTERM, after a checkpoint (with ``checkpoint_dir``)
     """
@@ -154,7 +160,10 @@ def train_node(
     setup, env = node_training(node, with_run_up(counter, node, run_up_skill), children)
 
     def make_model() -> BaseAlgorithm:
-        model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **setup.kwargs)
+        kwargs = dict(setup.kwargs)
+        if tensorboard_log is not None:
+            kwargs["tensorboard_log"] = str(tensorboard_log)
+        model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **kwargs)
         if init_from is not None:
             model.set_parameters(str(init_from), exact_match=True, device=model.device)
         return model
@@ -269,6 +278,7 @@ class _TreeRun:
                 self.options["checkpoint_freq"],
                 init_from=init_from,
                 run_up_skill=run_up_skill,
+                tensorboard_log=self.options["tensorboard_log"],
             )
         except TrainingInterrupted as error:
             self.log(
@@ -293,6 +303,7 @@ class _TreeRun:
             metadata["start_from"] = {"skill": node.start_from, **node.run_up}
         if self.options["eval_episodes"]:
             metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"], run_up_skill)
+            record_evaluation(trained.model, metadata["evaluation"])
         if node.is_leaf:
             trained.model.save(model_path)
         save_skill(trained.skill, path, **metadata)
@@ -349,6 +360,7 @@ def train_tree(
     eval_episodes: int = 0,
     export: str | Path | None = None,
     export_nodes: Sequence[str] | None = None,
+    tensorboard_log: str | Path | None = None,
 ) -> dict[str, Any]:
     """Train every node under the roots, dependencies first; reuse nodes already trained with the same spec hash.
 
@@ -364,6 +376,8 @@ def train_tree(
         figures go into the skill file's metadata and the manifest
     :param export: also copy each trained node's skill file to ``<export>/<name>.skill.pt``
     :param export_nodes: export only these nodes (default: every trained node)
+    :param tensorboard_log: TensorBoard folder: one run per node trained (named after it), with SB3's figures, the
+        course metrics, a meta-controller's skill choices and the ``eval_episodes`` figures (``eval/``)
     :raises ValueError: an ``export_nodes`` name that is not a trained node of the tree
     :return: the manifest
     :raises NodeInterrupted: on SIGINT/SIGTERM, after checkpointing the node in training
@@ -371,6 +385,7 @@ def train_tree(
     options = {
         "checkpoint_freq": check_int("checkpoint_freq", checkpoint_freq),
         "eval_episodes": check_int("eval_episodes", eval_episodes, 0),
+        "tensorboard_log": tensorboard_log,
     }
     trained = [node.name for node in tree.post_order() if not node.is_pretrained]
     for name in export_nodes or ():
