@@ -20,7 +20,7 @@ $(VENV)/.demo: $(VENV)/.base
 	touch $@
 
 $(VENV)/.dev: $(VENV)/.base
-	$(PIP) install --quiet -e ".[dev,plots,zoo,video]"
+	$(PIP) install --quiet -e ".[dev,plots,zoo,video,hub]"
 	touch $@
 
 $(VENV)/.docs: $(VENV)/.base

@@ -66,6 +66,22 @@ def _record_video(args: argparse.Namespace) -> int:
     return 0
 
 
+def _push(args: argparse.Namespace) -> int:
+    """``push``: a skill file to the Hub; 2 on bad input, 1 when the upload fails."""
+    from sb3_skilltree.options import push_skill
+
+    try:
+        url = push_skill(args.skill, args.repo_id, token=args.token, private=args.private, commit_message=args.message)
+    except (ValueError, TypeError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except (ImportError, OSError) as error:  # the hub extra, the network, the Hub's answer (HTTP errors are OSErrors)
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    print(f"pushed {args.skill} -> {url}")
+    return 0
+
+
 def _forward(command: str, argv: list[str]) -> int:
     """Run ``command``'s own entry point on ``argv``."""
     if command == "experiments":
@@ -133,6 +149,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     video.add_argument("--env-kwargs", default="{}", help="JSON kwargs for gymnasium.make, e.g. '{\"num_tall\": 3}'")
     video.add_argument("--size", type=int, nargs=2, default=(480, 360), metavar=("WIDTH", "HEIGHT"), help="frame size")
     video.add_argument("--no-gif", action="store_true", help="only the MP4")
+    push = commands.add_parser("push", help="upload a skill file to the Hugging Face Hub with a model card (the hub extra)")
+    push.add_argument("skill", type=Path, help="the skill file (.skill.pt)")
+    push.add_argument("--repo-id", required=True, help="<namespace>/<name>; load it back with load_skill('hf://<repo-id>')")
+    push.add_argument("--private", action="store_true", help="create the repository private")
+    push.add_argument("--message", default=None, help="commit message")
+    push.add_argument("--token", default=None, help="Hub token (default: your login or HF_TOKEN)")
     courses = commands.add_parser("courses", help="print the course table and render each course to a PNG")
     courses.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     courses.add_argument("--seed", type=int, default=0, help="reset seed (decides drawn step heights)")
@@ -195,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.command == "record-video":
         return _record_video(args)
+    if args.command == "push":
+        return _push(args)
     return _courses(args.out, args.seed)
 
 

@@ -49,10 +49,13 @@ class Recording:
 
 
 def resolve_skill(name_or_path: str | Path) -> Skill:
-    """A skill file's path, or the name of a shipped skill (``walk_v1``), loaded.
+    """A skill file's path, a Hub reference (``hf://<namespace>/<repo>``) or the name of a shipped skill (``walk_v1``),
+    loaded.
 
-    :raises FileNotFoundError: neither a file nor a shipped skill (naming the shipped ones)
+    :raises FileNotFoundError: neither a file, a Hub skill nor a shipped skill (naming the shipped ones)
     """
+    if isinstance(name_or_path, str) and name_or_path.startswith("hf://"):
+        return load_skill(name_or_path)
     path = Path(name_or_path)
     if path.is_file():
         return load_skill(path)

@@ -31,11 +31,19 @@ from typing import Any
 import numpy as np
 import stable_baselines3
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_skilltree.common.algorithms import algorithm_class
+from sb3_skilltree.options.hub import (
+    SKILL_SUFFIX,
+    check_repo_id,
+    download_skill,
+    is_hub_reference,
+    model_card,
+    upload_skill_file,
+)
 from sb3_skilltree.options.skill import ObsNormalization, Skill, TerminationFn
+from sb3_skilltree.options.space_json import space_from_json, space_to_json
 
 FORMAT = "sb3-skilltree-skill"
 FORMAT_VERSION = 1
@@ -54,61 +62,6 @@ ACTING_MODULES: dict[str, tuple[str, ...]] = {
 _CLASS_MODULE_PREFIXES = ("torch.nn.", "torch.optim.", "stable_baselines3.common.torch_layers", "sb3_skilltree.naf.")
 # Constructor parameters that the file stores elsewhere or that a frozen skill does not need.
 _SKIPPED_POLICY_KWARGS = ("observation_space", "action_space", "lr_schedule")
-
-
-def _encode_array(array: np.ndarray) -> Any:
-    flat = array.ravel()
-    if flat.size > 0 and np.all(flat == flat[0]):
-        return {"fill": _encode_number(flat[0])}
-    return {"values": [_encode_number(x) for x in flat]}
-
-
-def _encode_number(x: Any) -> Any:
-    value = x.item() if isinstance(x, np.generic) else x
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)  # "inf", "-inf", "nan": strict JSON has no such numbers
-    return value
-
-
-def _decode_array(data: Mapping[str, Any], shape: tuple[int, ...], dtype: np.dtype) -> np.ndarray:
-    if "fill" in data:
-        return np.full(shape, float(data["fill"]) if isinstance(data["fill"], str) else data["fill"], dtype=dtype)
-    values = [float(v) if isinstance(v, str) else v for v in data["values"]]
-    return np.asarray(values, dtype=dtype).reshape(shape)
-
-
-def space_to_json(space: spaces.Space) -> dict[str, Any]:
-    """
-    :param space: A Box or Discrete space
-    :return: Its JSON-able description
-    """
-    if isinstance(space, spaces.Box):
-        return {
-            "type": "Box",
-            "shape": list(space.shape),
-            "dtype": str(space.dtype),
-            "low": _encode_array(space.low),
-            "high": _encode_array(space.high),
-        }
-    if isinstance(space, spaces.Discrete):
-        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
-    raise TypeError(f"Skill files support Box and Discrete spaces, not {space}")
-
-
-def space_from_json(data: Mapping[str, Any]) -> spaces.Space:
-    """
-    :param data: Output of ``space_to_json``
-    :return: The space
-    """
-    kind = data.get("type")
-    if kind == "Box":
-        shape = tuple(int(n) for n in data["shape"])
-        dtype = np.dtype(data["dtype"])
-        low, high = _decode_array(data["low"], shape, dtype), _decode_array(data["high"], shape, dtype)
-        return spaces.Box(low=low, high=high, shape=shape, dtype=dtype)  # type: ignore[arg-type]
-    if kind == "Discrete":
-        return spaces.Discrete(int(data["n"]), start=int(data["start"]))
-    raise ValueError(f"Unknown space type {kind!r} in skill file")
 
 
 def _encode_kwarg(value: Any, key: str) -> Any:
@@ -287,14 +240,54 @@ def _looks_like_sb3_zip(path: Path) -> bool:
     return "data" in names and "policy.pth" in names
 
 
+def _payload(path: str | Path) -> tuple[dict[str, Any], str]:
+    """The verified payload of a local file or a Hub reference (downloaded first), and how to name it in errors."""
+    if is_hub_reference(path):
+        local = download_skill(str(path))
+        try:
+            return _read_payload(local), str(path)
+        except ValueError as err:
+            raise ValueError(f"{path} (downloaded to {local}): {err}") from err
+    return _read_payload(Path(path)), str(path)
+
+
 def read_skill_metadata(path: str | Path) -> dict[str, Any]:
     """
     Read and verify a skill file's metadata without building any network.
 
-    :param path: Skill file
+    :param path: Skill file, or a Hub reference ``hf://<namespace>/<repo>[/<file>.skill.pt][@<revision>]``
     :return: The metadata document (``skill`` tree and library ``versions``)
     """
-    return json.loads(_read_payload(Path(path))["metadata"])
+    return json.loads(_payload(path)[0]["metadata"])
+
+
+def push_skill(
+    path: str | Path,
+    repo_id: str,
+    token: str | None = None,
+    private: bool = False,
+    commit_message: str | None = None,
+    endpoint: str | None = None,
+) -> str:
+    """
+    Upload a skill file to the Hugging Face Hub with a model card written from its metadata (course, algorithm,
+    budget, evaluation), in one commit; the repository is created if needed. Needs the ``hub`` extra.
+
+    :param path: Skill file (checked before anything is uploaded)
+    :param repo_id: ``<namespace>/<name>``
+    :param token: Hub token (default: the client's login or ``HF_TOKEN``)
+    :param private: create the repository private
+    :param commit_message: the commit's message (default: ``Upload <file>``)
+    :param endpoint: the Hub's URL (default: the client's, ``HF_ENDPOINT``)
+    :return: The commit's URL; load it back with ``load_skill("hf://<repo_id>/<file>")``
+    :raises ValueError: not a skill file, or a malformed ``repo_id``
+    """
+    repo_id = check_repo_id(repo_id)
+    path = Path(path)
+    metadata = read_skill_metadata(path)
+    filename = path.name if path.name.endswith(SKILL_SUFFIX) else f"{metadata['skill']['name']}{SKILL_SUFFIX}"
+    card = model_card(metadata, repo_id, filename)
+    return upload_skill_file(path, repo_id, card, filename, token, private, commit_message, endpoint)
 
 
 def read_low_level_steps(path: str | Path) -> int:
@@ -367,15 +360,16 @@ def load_skill(
     ``torch.load(weights_only=True)``, its checksum is verified and the policy is rebuilt from the algorithm's
     ``policy_aliases``.
 
-    :param path: Skill file
+    :param path: Skill file, or a Hub reference ``hf://<namespace>/<repo>[/<file>.skill.pt][@<revision>]``
+        (downloaded into the Hub cache first; the ``hub`` extra)
     :param terminations: Termination predicates to re-attach, by skill name (anywhere in the tree)
     :param device: Device for the rebuilt policies
     :return: The skill, acting like the one saved
     :raises ValueError: for a file that is not a skill file, has another format version, is truncated,
         was modified or holds a pickle payload
+    :raises FileNotFoundError: no such file, or no such Hub repository, revision or file
     """
-    path = Path(path)
-    payload = _read_payload(path)
+    payload, path = _payload(path)
     try:
         tree = json.loads(payload["metadata"])["skill"]
     except (ValueError, KeyError, TypeError) as err:
@@ -387,4 +381,13 @@ def load_skill(
         raise ValueError(f"{path} is a malformed skill file: metadata lacks {err}") from err
 
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "load_skill", "read_skill_metadata", "save_skill", "space_from_json", "space_to_json"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "load_skill",
+    "push_skill",
+    "read_skill_metadata",
+    "save_skill",
+    "space_from_json",
+    "space_to_json",
+]
