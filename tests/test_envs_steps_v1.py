@@ -35,7 +35,7 @@ def test_registration_and_defaults():
     assert env._step_limit == 250 and env._terminate_on_success and env._terminate_when_flipped
     layout = env.layout
     assert isinstance(layout, ShuffledBoxes)
-    assert layout.kinds == (BoxKind("low", 2, (0.10, 0.25), 1.0), BoxKind("tall", 2, (0.50, 0.65), 0.5))
+    assert layout.kinds == (BoxKind("low", 2, (0.10, 0.25), 1.0), BoxKind("tall", 2, (0.50, 0.65), 0.8))
     assert (layout.gap_range, layout.first_box, layout.finish_distance) == ((3.0, 5.0), 3.0, 3.0)
 
 
@@ -106,7 +106,7 @@ def test_drawn_layouts_respect_their_ranges():
         assert np.all((0.10 <= heights[low]) & (heights[low] <= 0.25))
         assert np.all((0.50 <= heights[tall]) & (heights[tall] <= 0.65))
         np.testing.assert_array_equal(lengths[low], 1.0)
-        np.testing.assert_array_equal(lengths[tall], 0.5)
+        np.testing.assert_array_equal(lengths[tall], 0.8)
         gaps = xs[1:] - (xs[:-1] + lengths[:-1])
         assert np.all((3.0 - 1e-12 <= gaps) & (gaps <= 5.0 + 1e-12))
         assert 2.0 <= xs[0] <= 4.0

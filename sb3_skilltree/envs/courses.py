@@ -137,7 +137,7 @@ def cheetah_steps_v1(
     low_height_range: tuple[float, float] = (0.10, 0.25),
     tall_height_range: tuple[float, float] = (0.50, 0.65),
     low_length: float = 1.0,
-    tall_length: float = 0.5,
+    tall_length: float = 0.8,
     gap_range: tuple[float, float] = (3.0, 5.0),
     first_box: float | tuple[float, float] = 3.0,
     finish_distance: float = 3.0,
@@ -151,7 +151,7 @@ def cheetah_steps_v1(
     ``SkillTree/CheetahSteps-v1``. At every reset, with the env's seeded ``np_random`` only, the ``num_low`` low
     and ``num_tall`` tall boxes are put in a uniformly random order, each box gets a height drawn from its
     kind's range, and the flat ground between consecutive boxes is drawn from ``gap_range`` (with the defaults
-    the finish line is 18--24 m from the start, 21 m on average). A low box is one a runner crosses in
+    the finish line is 18.6--24.6 m from the start, 21.6 m on average). A low box is one a runner crosses in
     stride; a tall one needs a jump (or a slow scramble).
 
     **Success** (``info["is_success"]``): the torso's centre crosses the finish line, ``finish_distance`` past the
