@@ -86,7 +86,7 @@ def test_child_termination_makes_the_meta_skill_pick_again():
 
     def counting_predict(*args, **kwargs):
         out = original(*args, **kwargs)
-        picks.append(int(out[0]))
+        picks.extend(int(choice) for choice in np.atleast_1d(out[0]))  # the meta-skill predicts a batch of envs
         return out
 
     low_dqn.policy.predict = counting_predict  # type: ignore[method-assign]

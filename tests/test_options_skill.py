@@ -146,7 +146,7 @@ def test_discrete_meta_skill_predicts_children():
     assert meta.active_child is meta.children[choice]
     batched, _ = meta.predict(obs[None])
     assert batched.shape == (1, 1)
-    with pytest.raises(ValueError, match="one observation at a time"):
-        meta.predict(np.stack([obs, obs]))
+    pair, _ = meta.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))  # two envs, each its own state
+    np.testing.assert_array_equal(pair, np.stack([expected, expected]))
     meta.reset()
     assert meta.active_child is None

@@ -17,6 +17,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_skilltree.common.algorithms import infer_algorithm
 from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.options.meta_state import NONE, MetaState
 from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
 
 #: A termination predicate: called with the observation and the ``info`` of each low-level step.
@@ -108,7 +109,9 @@ class Skill:
 
     A skill with ``children`` is a meta-skill (a trained meta-controller over an ``OptionsWrapper``): when it acts
     it picks a child with its model, runs that child until the child's termination predicate fires or
-    ``min(child.max_steps, option_steps)`` steps pass, then picks again. ``reset()`` clears that state.
+    ``min(child.max_steps, option_steps)`` steps pass, then picks again. ``reset()`` clears that state. On a batch
+    of observations (a VecEnv's) it keeps that state per env, and ``episode_start`` resets the envs it marks, so
+    SB3's ``evaluate_policy`` works with several envs.
 
     :param model: A trained SB3 algorithm (DDPG, TD3, SAC, NAF, DQN, ...) or its policy
     :param name: Name of the skill (reported in the OptionsWrapper's ``info["skill"]``)
@@ -217,7 +220,7 @@ class Skill:
         self.children = kids
         self.observation_space = first.observation_space
         self.action_space = first.action_space
-        self._child_limits = tuple(option_limit(kid, self.option_steps) for kid in kids)
+        self._child_limits = np.array([option_limit(kid, self.option_steps) for kid in kids], dtype=np.int64)
         self._one_hots = one_hot_rows(len(kids), self.policy.observation_space.dtype)
 
     @classmethod
@@ -293,14 +296,20 @@ class Skill:
 
     @property
     def active_child(self) -> Skill | None:
-        """For a meta-skill, the child that acts at the next ``predict`` unless its step budget is spent."""
-        return None if self.children is None or self._child is None else self.children[self._child]
+        """For a meta-skill, the child that acts at the next ``predict`` unless its step budget is spent (in the first
+        env of a batch)."""
+        if self.children is None or len(self._state.child) == 0 or self._state.child[0] == NONE:
+            return None
+        return self.children[int(self._state.child[0])]
 
-    def reset(self) -> None:
-        """Forget which child is running (called by OptionsWrapper each time it starts this skill)."""
-        self._child: int | None = None
-        self._last_child: int | None = None
-        self._child_steps = 0
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Forget which child is running (called by OptionsWrapper each time it starts this skill).
+
+        :param rows: only in these envs of a batch (None: in every env)
+        """
+        if not hasattr(self, "_state"):
+            self._state = MetaState()
+        self._state.reset(rows)
 
     def predict(
         self,
@@ -312,10 +321,11 @@ class Skill:
         """
         The skill's action, like SB3's ``predict``.
 
-        :param observation: Raw environment observation (leaf skills also take a batch; meta-skills are stateful
-            and take one observation, or a batch of one)
+        :param observation: Raw environment observation, or a batch of them (one per env of a VecEnv: a meta-skill
+            keeps which child runs in each env)
         :param state: Unused (kept for the SB3 signature)
-        :param episode_start: For a meta-skill, a true entry resets it (so ``evaluate_policy`` works)
+        :param episode_start: For a meta-skill, the envs whose episode starts: their state is reset (so
+            ``evaluate_policy`` works, with one env or several)
         :param deterministic: Whether the model acts greedily (True for skills)
         :return: The action and ``state``
         """
@@ -324,35 +334,55 @@ class Skill:
             with th.no_grad():
                 action, _ = self.policy.predict(obs, deterministic=deterministic)  # type: ignore[arg-type]
             return action, state
-        if episode_start is not None and np.any(episode_start):
-            self.reset()
         obs = np.asarray(observation)
         batched = is_vectorized_observation(obs, self.observation_space)
-        if batched:
-            if obs.shape[0] != 1:
-                raise ValueError(f"Meta-skill {self.name!r} is stateful: predict one observation at a time, got {obs.shape}")
-            obs = obs[0]
-        if self._child is None or self._child_steps >= self._child_limits[self._child]:
-            self._pick_child(obs, deterministic)
-        assert self._child is not None
-        action, _ = self.children[self._child].predict(obs, deterministic=deterministic)
-        self._child_steps += 1
-        return (action[None] if batched else action), state
+        if not batched:
+            obs = obs[None]
+        if episode_start is not None and np.any(episode_start):
+            starts = np.flatnonzero(np.asarray(episode_start, dtype=bool).reshape(-1))
+            self.reset(starts if batched else None)
+        action = self._act(obs, np.arange(len(obs)), deterministic)
+        return (action if batched else action[0]), state
 
-    def _pick_child(self, obs: np.ndarray, deterministic: bool) -> None:
+    def _act(self, obs: np.ndarray, rows: np.ndarray, deterministic: bool) -> np.ndarray:
+        """Actions for a batch ``obs`` whose entries are envs ``rows`` of this skill's state."""
+        if self.children is None:
+            obs = obs if self.normalization is None else self.normalization(obs)
+            with th.no_grad():
+                action, _ = self.policy.predict(obs, deterministic=deterministic)  # type: ignore[arg-type]
+            return np.asarray(action)
+        self._state.ensure(int(rows.max()) + 1)
+        due = self._state.due(rows, self._child_limits)
+        if len(due):
+            self._pick_children(obs[np.searchsorted(rows, due)], due, deterministic)
+        actions: np.ndarray | None = None
+        child = self._state.child[rows]
+        for index in np.unique(child):
+            where = np.flatnonzero(child == index)
+            part = self.children[index]._act(obs[where], rows[where], deterministic)
+            if actions is None:
+                actions = np.empty((len(rows), *part.shape[1:]), dtype=part.dtype)
+            actions[where] = part
+        self._state.steps[rows] += 1
+        assert actions is not None
+        return actions
+
+    def _pick_children(self, obs: np.ndarray, rows: np.ndarray, deterministic: bool) -> None:
+        """Pick a child with the model in each of ``rows`` (observations ``obs``) and start it there."""
         assert self.children is not None
         meta_obs = obs
         if self.include_last_skill:
-            last = len(self.children) if self._last_child is None else self._last_child
-            meta_obs = np.concatenate([obs, self._one_hots[last]]).astype(self._one_hots.dtype, copy=False)
+            last = self._state.last_child[rows]
+            one_hots = self._one_hots[np.where(last == NONE, len(self.children), last)]
+            meta_obs = np.concatenate([obs, one_hots], axis=1).astype(self._one_hots.dtype, copy=False)
         if self.normalization is not None:
             meta_obs = self.normalization(meta_obs)
         with th.no_grad():
-            choice, _ = self.policy.predict(meta_obs, deterministic=deterministic)
-        index = int(choice)
-        self._child = self._last_child = index
-        self._child_steps = 0
-        self.children[index].reset()
+            choices, _ = self.policy.predict(meta_obs, deterministic=deterministic)
+        choices = np.asarray(choices, dtype=np.int64).reshape(-1)
+        self._state.start(rows, choices)
+        for index in np.unique(choices):
+            self.children[index].reset(rows[choices == index])
 
     def should_terminate(self, observation: Any, info: dict[str, Any]) -> bool:
         """
@@ -363,9 +393,9 @@ class Skill:
         :param info: Info of the step
         :return: Whether this skill's option ends here (its termination predicate)
         """
-        if self.children is not None and self._child is not None:
-            if self.children[self._child].should_terminate(observation, info):
-                self._child = None
+        if self.children is not None and self.active_child is not None:
+            if self.active_child.should_terminate(observation, info):
+                self._state.child[0] = NONE
         return self.termination is not None and bool(self.termination(observation, info))
 
     def iter_tree(self) -> list[Skill]:

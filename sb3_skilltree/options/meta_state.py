@@ -1,0 +1,49 @@
+"""The running state of a meta-skill, one row per environment of a batch (a single env is the batch of one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: ``child`` and ``last_child`` of a row with no child running / none run yet.
+NONE = -1
+
+
+class MetaState:
+    """Which child runs in each env, which ran last and for how many steps, as integer arrays indexed by env.
+
+    Rows are added when a batch needs them (a new row starts empty); :meth:`reset` empties rows.
+    """
+
+    def __init__(self) -> None:
+        self.child = np.zeros(0, dtype=np.int64)
+        self.last_child = np.zeros(0, dtype=np.int64)
+        self.steps = np.zeros(0, dtype=np.int64)
+
+    def ensure(self, n_envs: int) -> None:
+        """Have at least ``n_envs`` rows."""
+        extra = n_envs - len(self.child)
+        if extra > 0:
+            self.child = np.concatenate([self.child, np.full(extra, NONE, dtype=np.int64)])
+            self.last_child = np.concatenate([self.last_child, np.full(extra, NONE, dtype=np.int64)])
+            self.steps = np.concatenate([self.steps, np.zeros(extra, dtype=np.int64)])
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Empty ``rows`` (None: forget every row)."""
+        if rows is None:
+            self.__init__()  # type: ignore[misc]
+            return
+        self.ensure(int(rows.max(initial=-1)) + 1)
+        self.child[rows], self.last_child[rows], self.steps[rows] = NONE, NONE, 0
+
+    def due(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
+        """The ``rows`` that need a new child: none runs, or it used its step budget (``limits`` by child)."""
+        child = self.child[rows]
+        running = child != NONE
+        spent = np.zeros(len(rows), dtype=bool)
+        spent[running] = self.steps[rows[running]] >= limits[child[running]]
+        return rows[~running | spent]
+
+    def start(self, rows: np.ndarray, choices: np.ndarray) -> None:
+        """Start child ``choices[i]`` in ``rows[i]``."""
+        self.child[rows] = self.last_child[rows] = choices
+        self.steps[rows] = 0
