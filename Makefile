@@ -16,7 +16,7 @@ $(VENV)/.base: pyproject.toml
 	touch $@
 
 $(VENV)/.demo: $(VENV)/.base
-	$(PIP) install --quiet -e ".[plots]"
+	$(PIP) install --quiet -e ".[plots,video]"
 	touch $@
 
 $(VENV)/.dev: $(VENV)/.base
