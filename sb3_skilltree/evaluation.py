@@ -16,7 +16,7 @@ import numpy as np
 from sb3_skilltree.common.bootstrap import bootstrap_ci
 from sb3_skilltree.common.checks import check_int
 
-__all__ = ["EpisodeStats", "bootstrap_ci", "evaluate", "format_summary_table", "rollout", "summarize"]
+__all__ = ["EpisodeStats", "bootstrap_ci", "evaluate", "format_summary_table", "mean_figures", "rollout", "summarize"]
 
 Predict = Callable[[np.ndarray], np.ndarray]
 
@@ -136,6 +136,22 @@ def evaluate(
             on_episode_start()
         stats.append(rollout(env, predict, seed + i, section_start=start, section_end=end))
     return stats
+
+
+def mean_figures(stats: Sequence[EpisodeStats]) -> dict[str, float]:
+    """The plain means of an evaluation (no intervals): what a skill file's ``evaluation`` and SB3's logger keep.
+
+    :param stats: evaluation episodes
+    :return: ``mean_return``, ``std_return``, ``success_rate``, ``flip_rate`` and ``mean_obstacles_cleared``
+    """
+    returns = [s.episode_return for s in stats]
+    return {
+        "mean_return": float(np.mean(returns)),
+        "std_return": float(np.std(returns)),
+        "success_rate": float(np.mean([s.success for s in stats])),
+        "flip_rate": float(np.mean([s.flipped for s in stats])),
+        "mean_obstacles_cleared": float(np.mean([s.obstacles_cleared for s in stats])),
+    }
 
 
 def summarize(stats: Sequence[EpisodeStats]) -> dict[str, tuple[float, float, float]]:

@@ -22,6 +22,7 @@ import numpy as np
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import pretrained_skill
 from sb3_skilltree.options import Skill, load_skill
+from sb3_skilltree.options.hub import is_hub_reference
 
 VIDEO_HINT = "recording needs the video extra: pip install 'sb3-skilltree[video]' (imageio, imageio-ffmpeg)"
 GL_HINT = "set MUJOCO_GL=egl (libegl1) or MUJOCO_GL=osmesa (libosmesa6) for offscreen rendering"
@@ -54,7 +55,7 @@ def resolve_skill(name_or_path: str | Path) -> Skill:
 
     :raises FileNotFoundError: neither a file, a Hub skill nor a shipped skill (naming the shipped ones)
     """
-    if isinstance(name_or_path, str) and name_or_path.startswith("hf://"):
+    if is_hub_reference(name_or_path):
         return load_skill(name_or_path)
     path = Path(name_or_path)
     if path.is_file():

@@ -17,7 +17,7 @@ from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
 from sb3_skilltree.callbacks import record_evaluation
-from sb3_skilltree.evaluation import EpisodeStats, evaluate
+from sb3_skilltree.evaluation import EpisodeStats, evaluate, mean_figures
 from sb3_skilltree.experiments.configs import Arm, arm_nodes
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training
@@ -240,15 +240,7 @@ class EvaluationCallback(BaseCallback):
         if self.num_timesteps >= self.next_eval:
             stats = self.context.evaluate(self.model, self.episodes)
             write_rows(self.path, evaluation_rows(stats, self.num_timesteps, self.context.counter.steps))
-            record_evaluation(
-                self.model,
-                {
-                    "mean_return": float(np.mean([s.episode_return for s in stats])),
-                    "success_rate": float(np.mean([s.success for s in stats])),
-                    "flip_rate": float(np.mean([s.flipped for s in stats])),
-                    "mean_obstacles_cleared": float(np.mean([s.obstacles_cleared for s in stats])),
-                },
-            )
+            record_evaluation(self.model, mean_figures(stats))
             self.next_eval += self.interval
         return True
 

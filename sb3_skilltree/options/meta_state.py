@@ -15,9 +15,10 @@ class MetaState:
     """
 
     def __init__(self) -> None:
-        self.child = np.zeros(0, dtype=np.int64)
-        self.last_child = np.zeros(0, dtype=np.int64)
-        self.steps = np.zeros(0, dtype=np.int64)
+        self.child: np.ndarray
+        self.last_child: np.ndarray
+        self.steps: np.ndarray
+        self.reset()
 
     def ensure(self, n_envs: int) -> None:
         """Have at least ``n_envs`` rows."""
@@ -30,7 +31,9 @@ class MetaState:
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Empty ``rows`` (None: forget every row)."""
         if rows is None:
-            self.__init__()  # type: ignore[misc]
+            self.child = np.zeros(0, dtype=np.int64)
+            self.last_child = np.zeros(0, dtype=np.int64)
+            self.steps = np.zeros(0, dtype=np.int64)
             return
         self.ensure(int(rows.max(initial=-1)) + 1)
         self.child[rows], self.last_child[rows], self.steps[rows] = NONE, NONE, 0

@@ -162,6 +162,7 @@ class Skill:
         self.algorithm = algorithm
         self.normalization = as_normalization(normalization)
         self.metadata: dict[str, Any] = dict(metadata or {})
+        self._state = MetaState()
         self._freeze()
 
         self.children: tuple[Skill, ...] | None = None
@@ -307,8 +308,6 @@ class Skill:
 
         :param rows: only in these envs of a batch (None: in every env)
         """
-        if not hasattr(self, "_state"):
-            self._state = MetaState()
         self._state.reset(rows)
 
     def predict(

@@ -31,7 +31,7 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_skilltree.callbacks import CourseMetricsCallback, record_evaluation
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 from sb3_skilltree.common.checks import check_int
-from sb3_skilltree.evaluation import evaluate
+from sb3_skilltree.evaluation import evaluate, mean_figures
 from sb3_skilltree.options import Skill, load_skill, save_skill
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
@@ -211,16 +211,7 @@ def evaluate_skill(skill: Skill, node: NodeSpec, episodes: int, run_up_skill: Sk
 
     stats = evaluate(env, predict, episodes, EVAL_SEED, on_episode_start=skill.reset)
     env.close()
-    returns = [s.episode_return for s in stats]
-    return {
-        "episodes": episodes,
-        "seed": EVAL_SEED,
-        "mean_return": float(np.mean(returns)),
-        "std_return": float(np.std(returns)),
-        "success_rate": float(np.mean([s.success for s in stats])),
-        "flip_rate": float(np.mean([s.flipped for s in stats])),
-        "mean_obstacles_cleared": float(np.mean([s.obstacles_cleared for s in stats])),
-    }
+    return {"episodes": episodes, "seed": EVAL_SEED, **mean_figures(stats)}
 
 
 def _remove_checkpoint(checkpoint_dir: Path) -> None:
