@@ -5,10 +5,10 @@ import pytest
 from stable_baselines3 import DDPG
 
 from sb3_skilltree.callbacks import record_evaluation
-from sb3_skilltree.experiments import Arm, run_experiment
+from sb3_skilltree.experiments import run_experiment
 from sb3_skilltree.tree.spec import load_tree_spec
 from sb3_skilltree.tree.train import train_tree
-from tests.test_experiments_runner import tiny_experiment
+from tests.test_experiments_runner import tiny_meta_experiment
 
 event_accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
 
@@ -47,17 +47,7 @@ def test_train_tree_logs_course_metrics_skill_choices_and_evaluations(tmp_path):
 
 
 def test_experiments_log_each_run_with_its_evaluations(tmp_path):
-    arm = Arm(
-        "tree",
-        "tree",
-        "DQN",
-        "SkillTree/CheetahSteps-v0",
-        40,
-        skills=("walk", "jump"),
-        option_steps=10,
-        overrides={"learning_starts": 10, "policy_kwargs": {"net_arch": [16]}},
-    )
-    experiment = tiny_experiment(arms=(arm,), eval_interval=200, metrics=("return", "obstacles_cleared"))
+    _, experiment = tiny_meta_experiment()
     run_experiment(
         experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None, tensorboard_log=tmp_path / "tb"
     )

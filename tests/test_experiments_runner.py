@@ -39,6 +39,21 @@ def tiny_experiment(**changes) -> Experiment:
     return replace(experiment, **changes)
 
 
+def tiny_meta_experiment() -> tuple[Arm, Experiment]:
+    """A DQN over the shipped walk and jump on Steps-v0: 40 meta-steps, evaluated every 200 low-level steps."""
+    arm = Arm(
+        "tree",
+        "tree",
+        "DQN",
+        "SkillTree/CheetahSteps-v0",
+        40,
+        skills=("walk", "jump"),
+        option_steps=10,
+        overrides={"learning_starts": 10, "policy_kwargs": {"net_arch": [16]}},
+    )
+    return arm, tiny_experiment(arms=(arm,), eval_interval=200, metrics=("return", "obstacles_cleared"))
+
+
 def read_rows(path):
     with open(path, newline="") as file:
         return list(csv.DictReader(file))
@@ -99,17 +114,7 @@ def test_a_changed_budget_is_refused_before_training(tmp_path):
 
 
 def test_meta_controller_arm(tmp_path):
-    arm = Arm(
-        "tree",
-        "tree",
-        "DQN",
-        "SkillTree/CheetahSteps-v0",
-        40,
-        skills=("walk", "jump"),
-        option_steps=10,
-        overrides={"learning_starts": 10, "policy_kwargs": {"net_arch": [16]}},
-    )
-    experiment = tiny_experiment(arms=(arm,), eval_interval=200, metrics=("return", "obstacles_cleared"))
+    arm, experiment = tiny_meta_experiment()
     (result,) = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
     assert result["steps"] == 40
     assert 40 <= result["low_level_steps"] <= 400  # meta-steps of at most 10 low-level steps each
