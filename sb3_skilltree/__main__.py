@@ -177,6 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "train-tree":
         import shlex
 
+        from sb3_skilltree.callbacks import check_tensorboard_log
         from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
         from sb3_skilltree.tree.train import NodeInterrupted, train_tree
 
@@ -186,7 +187,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"--eval-episodes must be an integer >= 0, got {args.eval_episodes}")
         try:
             spec = load_tree_spec(args.spec)
-        except TreeSpecError as error:
+            check_tensorboard_log(args.tensorboard_log)
+        except (TreeSpecError, ValueError, ImportError) as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
         trained = [node.name for node in spec.post_order() if not node.is_pretrained]

@@ -9,7 +9,9 @@ episodes for off-policy algorithms). :func:`record_evaluation` writes an evaluat
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Mapping
+from pathlib import Path
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -48,6 +50,23 @@ class CourseMetricsCallback(BaseCallback):
                     if key in info:
                         self.logger.record_mean(f"course/{key}", float(info[key]))
         return True
+
+
+def check_tensorboard_log(folder: str | Path | None) -> Path | None:
+    """A ``--tensorboard-log`` folder, checked before any training (SB3 would fail only once ``learn`` starts).
+
+    :param folder: the folder (None: no TensorBoard)
+    :raises ValueError: it exists and is not a folder
+    :raises ImportError: the ``tensorboard`` package is missing
+    """
+    if folder is None:
+        return None
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"tensorboard_log {str(path)!r} is a file, not a folder")
+    if importlib.util.find_spec("tensorboard") is None:
+        raise ImportError(f"tensorboard_log {str(path)!r} needs the tensorboard package: pip install tensorboard")
+    return path
 
 
 #: Keys of an evaluation's figures that describe it rather than measure it: not logged.

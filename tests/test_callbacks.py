@@ -60,3 +60,30 @@ def test_experiments_log_each_run_with_its_evaluations(tmp_path):
 def test_record_evaluation_needs_a_logger_learn_set_up():
     model = DDPG("MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs={"net_arch": [8]})
     assert record_evaluation(model, {"success_rate": 1.0}) is False
+
+
+def test_a_bad_tensorboard_folder_is_refused_before_training(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    from sb3_skilltree.__main__ import main
+    from sb3_skilltree.callbacks import check_tensorboard_log
+
+    taken = tmp_path / "a_file"
+    taken.write_text("")
+    (tmp_path / "tree.yml").write_text(SPEC)
+    with pytest.raises(ValueError, match=r"tensorboard_log '.*a_file' is a file, not a folder"):
+        train_tree(load_tree_spec(tmp_path / "tree.yml"), tmp_path / "out", tensorboard_log=taken)
+    assert not (tmp_path / "out").exists()  # nothing trained
+    _, experiment = tiny_meta_experiment()
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        run_experiment(experiment, runs_dir=tmp_path / "runs", workers=1, progress_bar=False, tensorboard_log=taken)
+    assert not (tmp_path / "runs").exists()
+    assert main(["train-tree", str(tmp_path / "tree.yml"), "--tensorboard-log", str(taken)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert main(["experiments", "walk", "--tensorboard-log", str(taken), "--runs-dir", str(tmp_path / "r")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
+    with pytest.raises(ImportError, match="needs the tensorboard package"):
+        check_tensorboard_log(tmp_path / "tb")
+    assert check_tensorboard_log(None) is None

@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 
+from sb3_skilltree.callbacks import check_tensorboard_log
 from sb3_skilltree.checkpoint import TrainingInterrupted
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
@@ -73,7 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_int("--checkpoint-freq", args.checkpoint_freq)
         seeds = args.seeds
         check_experiment(experiment, seeds, args.runs_dir)
-    except (TypeError, ValueError, HyperparameterError) as error:
+        check_tensorboard_log(args.tensorboard_log)
+    except (TypeError, ValueError, ImportError, HyperparameterError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if not args.report_only:

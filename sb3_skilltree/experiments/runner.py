@@ -26,7 +26,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_skilltree.callbacks import CourseMetricsCallback
+from sb3_skilltree.callbacks import CourseMetricsCallback, check_tensorboard_log
 from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.checks import check_int
@@ -342,8 +342,11 @@ def run_experiment(
         figures, the course metrics, a meta-controller's skill choices and each evaluation (``eval/``)
     :return: the results of every run
     :raises KeyboardInterrupt: on Ctrl-C or SIGTERM, once every running run has written its checkpoint
+    :raises ValueError: ``tensorboard_log`` is a file (before any run starts)
+    :raises ImportError: ``tensorboard_log`` without the tensorboard package
     """
     check_experiment(experiment, seeds, runs_dir)
+    tensorboard_log = check_tensorboard_log(tensorboard_log)
     jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(experiment, arm, seeds)]
     todo = _pending(experiment, jobs, runs_dir)
     log(

@@ -28,7 +28,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 
-from sb3_skilltree.callbacks import CourseMetricsCallback, record_evaluation
+from sb3_skilltree.callbacks import CourseMetricsCallback, check_tensorboard_log, record_evaluation
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate, mean_figures
@@ -369,14 +369,16 @@ def train_tree(
     :param export_nodes: export only these nodes (default: every trained node)
     :param tensorboard_log: TensorBoard folder: one run per node trained (named after it), with SB3's figures, the
         course metrics, a meta-controller's skill choices and the ``eval_episodes`` figures (``eval/``)
-    :raises ValueError: an ``export_nodes`` name that is not a trained node of the tree
+    :raises ValueError: an ``export_nodes`` name that is not a trained node of the tree, or a ``tensorboard_log``
+        that is a file
+    :raises ImportError: ``tensorboard_log`` without the tensorboard package
     :return: the manifest
     :raises NodeInterrupted: on SIGINT/SIGTERM, after checkpointing the node in training
     """
     options = {
         "checkpoint_freq": check_int("checkpoint_freq", checkpoint_freq),
         "eval_episodes": check_int("eval_episodes", eval_episodes, 0),
-        "tensorboard_log": tensorboard_log,
+        "tensorboard_log": check_tensorboard_log(tensorboard_log),
     }
     trained = [node.name for node in tree.post_order() if not node.is_pretrained]
     for name in export_nodes or ():
