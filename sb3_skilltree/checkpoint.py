@@ -1,15 +1,22 @@
 """Interruptible, resumable ``learn()``: periodic checkpoints, and a clean stop on SIGINT/SIGTERM.
 
 ``learn_resumable(make_model, 100_000, "runs/x/checkpoints")`` trains like ``make_model().learn(100_000)``, and
-writes ``model.zip``, ``replay_buffer.pkl`` and, last, ``checkpoint.json`` to the folder every ``checkpoint_freq``
-steps. Each file is written to a temporary name and ``os.replace``-d, ``checkpoint.json`` last, so a kill at any
-moment leaves a usable checkpoint. Ctrl-C or SIGTERM writes a checkpoint when the current rollout ends (at once
-with ``train_freq=1``), stops SB3's loop and raises :class:`TrainingInterrupted`; calling ``learn_resumable``
-again with the same arguments resumes.
+writes ``model.zip``, ``replay_buffer.pkl``, ``run_state.pkl`` and, last, ``checkpoint.json`` to the folder every
+``checkpoint_freq`` steps. Each file is written to a temporary name and ``os.replace``-d, ``checkpoint.json``
+last, so a kill at any moment leaves a usable checkpoint. Ctrl-C or SIGTERM writes a checkpoint when the current
+rollout ends (at once with ``train_freq=1``), stops SB3's loop and raises :class:`TrainingInterrupted`; calling
+``learn_resumable`` again with the same arguments resumes.
 
 Checkpoints are taken where SB3 starts a rollout: every transition collected so far is in the replay buffer and
 every gradient step on it is done. After a signal, SB3 runs one more env step before it can be stopped; that
 step is discarded (it is not in the checkpoint). A SIGKILL loses at most ``checkpoint_freq`` steps.
+
+A resumed run repeats the uninterrupted one exactly (same machine and thread count): ``run_state.pkl``
+(:mod:`sb3_skilltree.common.run_state`) holds the random streams (Python, NumPy, torch, the action space), the
+action noise and the env stack mid-episode (every wrapper's counters, the simulator's full state), and the resume
+goes on with that episode. Where the env stack cannot be captured (a ``SubprocVecEnv``, a layer that does not
+pickle) or the factory builds another stack (a warning), the interrupted episode is dropped instead and the
+streams are reseeded with ``seed + num_timesteps``.
 """
 
 from __future__ import annotations
@@ -29,10 +36,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.common.run_state import capture_run_state, load_run_state, restore_env_state, restore_random_state
 
 STATE = "checkpoint.json"
 MODEL = "model.zip"
 REPLAY_BUFFER = "replay_buffer.pkl"
+RUN_STATE = "run_state.pkl"
 
 
 class TrainingInterrupted(RuntimeError):
@@ -122,46 +131,60 @@ def _save(
         "algorithm": type(model).__name__,
         "complete": complete,
         "extra": dict(extra_state()) if extra_state is not None else {},
-        "files": {"model": MODEL, "replay_buffer": REPLAY_BUFFER if has_buffer else None},
+        "files": {"model": MODEL, "replay_buffer": REPLAY_BUFFER if has_buffer else None, "run_state": RUN_STATE},
         "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
     text = json.dumps(state, indent=2)  # fails on non-JSON extra state before any file is touched
+    run_state = capture_run_state(model)  # the random streams and the env mid-episode, as they are now
     directory.mkdir(parents=True, exist_ok=True)
     _atomic_write(directory / MODEL, model.save)
     if has_buffer:
         _atomic_write(directory / REPLAY_BUFFER, model.save_replay_buffer)  # type: ignore[attr-defined]
+    _atomic_write(directory / RUN_STATE, lambda file: file.write(run_state))
     _atomic_write(directory / STATE, lambda file: file.write(text.encode()))
     _fsync_dir(directory)
     return state
 
 
-def _load(fresh: BaseAlgorithm, directory: Path, state: dict[str, Any]) -> BaseAlgorithm:
-    """Re-create the checkpoint's model on ``fresh``'s env and device, with its replay buffer."""
+def _load(fresh: BaseAlgorithm, directory: Path, state: dict[str, Any]) -> tuple[BaseAlgorithm, dict[str, Any] | None]:
+    """Re-create the checkpoint's model on ``fresh``'s env and device, with its replay buffer and, where the
+    checkpoint captured it, the env's state mid-episode.
+
+    :return: the model, and the run state whose random streams must be put back when ``learn`` starts (None: the
+        env could not be restored, the interrupted episode is dropped and the streams are reseeded)
+    """
     if state["algorithm"] != type(fresh).__name__:
         raise ValueError(
             f"the checkpoint in {directory} was written by {state['algorithm']}, but model_factory builds "
             f"{type(fresh).__name__}: pass a factory that builds {state['algorithm']}, or delete {directory} to start over"
         )
     files = state["files"]
-    paths = [directory / name for name in (files.get("model"), files.get("replay_buffer")) if name is not None]
-    missing = [path.name for path in paths if not path.is_file()]
+    names = [files.get("model"), files.get("replay_buffer"), files.get("run_state")]
+    missing = [name for name in names if name is not None and not (directory / name).is_file()]
     if not files.get("model") or missing:
         raise FileNotFoundError(
             f"{directory / STATE} lists {missing or 'no model'}, which is missing: the folder was edited or partly "
             f"deleted; delete {directory} to start over"
         )
-    model = type(fresh).load(paths[0], env=fresh.get_env(), device=fresh.device)
+    model = type(fresh).load(directory / files["model"], env=fresh.get_env(), device=fresh.device)
     if model.num_timesteps != state["num_timesteps"]:
         raise ValueError(
             f"{directory}: model.zip is at step {model.num_timesteps} but checkpoint.json at step {state['num_timesteps']} "
             f"(killed while committing a checkpoint?); delete {directory} to start over"
         )
-    if len(paths) > 1:
-        model.load_replay_buffer(paths[1])  # type: ignore[attr-defined]
+    if files.get("replay_buffer") is not None:
+        model.load_replay_buffer(directory / files["replay_buffer"])  # type: ignore[attr-defined]
+    if files.get("run_state") is not None:
+        try:
+            run_state = load_run_state((directory / files["run_state"]).read_bytes())
+        except ValueError as error:
+            raise ValueError(f"{directory / files['run_state']}: {error}; delete {directory} to start over") from None
+        if state["complete"] or restore_env_state(model, run_state):
+            return model, run_state  # the episode goes on where the checkpoint was taken
     model._last_obs = None  # type: ignore[assignment]  # reset the env: the interrupted episode is gone
     if model.seed is not None:  # fresh random streams: do not replay the first steps' exploration
         model.set_random_seed((model.seed + model.num_timesteps) % 2**32)
-    return model
+    return model, None
 
 
 class _SignalFlag:
@@ -196,11 +219,19 @@ class _CheckpointCallback(BaseCallback):
         flag: _SignalFlag,
         extra_state: Callable[[], dict[str, Any]] | None,
         saved_at: int,
+        run_state: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.directory, self.total_timesteps, self.freq, self.flag = directory, total_timesteps, freq, flag
-        self.extra_state, self.saved_at = extra_state, saved_at
+        self.extra_state, self.saved_at, self.run_state = extra_state, saved_at, run_state
         self.stopping = False
+
+    def _on_training_start(self) -> None:
+        # Last of learn()'s set-up (which resets the action noise), right before the first step: the streams and the
+        # noise as they were at the checkpoint
+        if self.run_state is not None:
+            restore_random_state(self.model, self.run_state)
+            self.run_state = None
 
     def _save(self, complete: bool) -> None:
         _save(self.model, self.directory, self.total_timesteps, complete, self.extra_state)
@@ -277,15 +308,18 @@ def learn_resumable(
         model = model_factory()
         if not isinstance(model, BaseAlgorithm):
             raise TypeError(f"model_factory must return an SB3 algorithm, got {type(model).__name__}")
+        run_state = None
         if state is not None:
-            model = _load(model, directory, state)
+            model, run_state = _load(model, directory, state)
             if restore_extra_state is not None:
                 restore_extra_state(dict(state["extra"]))
             if state["complete"] or model.num_timesteps >= total_timesteps:
                 return model
         if flag.signum is not None:  # a signal while building/loading: nothing new to save
             raise TrainingInterrupted(model.num_timesteps, total_timesteps, directory, flag.signum)
-        checkpoints = _CheckpointCallback(directory, total_timesteps, checkpoint_freq, flag, extra_state, model.num_timesteps)
+        checkpoints = _CheckpointCallback(
+            directory, total_timesteps, checkpoint_freq, flag, extra_state, model.num_timesteps, run_state
+        )
         model.learn(
             total_timesteps - model.num_timesteps,
             callback=CallbackList([*_callback_list(callback), checkpoints]),

@@ -7,17 +7,21 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import DDPG, DQN, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_skilltree import NAF, OptionsWrapper, Skill, SMDPReplayBuffer
+from sb3_skilltree import checkpoint as checkpoint_module
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -210,7 +214,8 @@ def test_periodic_checkpoints_and_complete_checkpoint(tmp_path):
     assert sorted(set(seen)) == [0, 100, 200] and model.num_timesteps == 230
     state = read_checkpoint(tmp_path)
     assert state is not None and state["complete"] and state["num_timesteps"] == 230 and state["total_timesteps"] == 230
-    assert sorted(path.name for path in tmp_path.iterdir()) == ["checkpoint.json", "model.zip", "replay_buffer.pkl"]
+    names = ["checkpoint.json", "model.zip", "replay_buffer.pkl", "run_state.pkl"]
+    assert sorted(path.name for path in tmp_path.iterdir()) == names
 
 
 def test_extra_state_round_trip(tmp_path):
@@ -286,10 +291,16 @@ def test_mismatched_algorithm_or_total(interrupted):
     assert read_checkpoint(interrupted)["num_timesteps"] == 60  # type: ignore[index]
 
 
-@pytest.mark.parametrize("missing", ["model.zip", "replay_buffer.pkl"])
+@pytest.mark.parametrize("missing", ["model.zip", "replay_buffer.pkl", "run_state.pkl"])
 def test_checkpoint_with_missing_files_is_an_error(interrupted, missing):
     (interrupted / missing).unlink()
     with pytest.raises(FileNotFoundError, match=rf"lists \['{missing}'\], which is missing.*delete"):
+        learn_resumable(pendulum(DDPG), 100, interrupted, 50)
+
+
+def test_corrupt_run_state_is_an_error(interrupted):
+    (interrupted / "run_state.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(ValueError, match=r"run_state\.pkl: not a run state .*delete"):
         learn_resumable(pendulum(DDPG), 100, interrupted, 50)
 
 
@@ -333,3 +344,84 @@ def test_handlers_restored_on_error_and_exception_pickles(tmp_path):
 
 def test_read_checkpoint_of_empty_folder(tmp_path):
     assert read_checkpoint(tmp_path) is None and read_checkpoint(tmp_path / "nothing") is None
+
+
+def course_ddpg(wrapper=None):
+    """DDPG with Ornstein-Uhlenbeck noise (state carried from step to step) on Steps-v1 (MuJoCo, a per-episode layout)."""
+
+    def make():
+        env = gym.make("SkillTree/CheetahSteps-v1")
+        env = env if wrapper is None else wrapper(env)
+        noise = OrnsteinUhlenbeckActionNoise(np.zeros(6), np.full(6, 0.3))
+        params = dict(learning_starts=50, buffer_size=1000, batch_size=16, policy_kwargs=dict(net_arch=[16]), seed=0)
+        return DDPG("MlpPolicy", env, action_noise=noise, device="cpu", **params)
+
+    return make
+
+
+EXACT = {**FACTORIES, "ddpg-course-ou": course_ddpg()}
+
+
+def _interrupted_and_resumed(factory, directory, total=300, at=120):
+    with pytest.raises(TrainingInterrupted):
+        learn_resumable(factory, total, directory, checkpoint_freq=1000, callback=SignalAt(at))
+    return learn_resumable(factory, total, directory, checkpoint_freq=1000)
+
+
+def _same_training(a, b, total=300):
+    buffers = a.replay_buffer, b.replay_buffer
+    same_data = all(
+        np.array_equal(getattr(buffers[0], name)[:total], getattr(buffers[1], name)[:total])
+        for name in ("observations", "actions", "rewards", "dones")
+    )
+    params = [th.nn.utils.parameters_to_vector(model.policy.parameters()) for model in (a, b)]
+    return same_data and th.equal(*params)
+
+
+@pytest.mark.parametrize("name", list(EXACT))
+def test_resume_mid_episode_repeats_the_uninterrupted_run(tmp_path, name):
+    # Step 120 is mid-episode for every factory (Pendulum's episodes are 200 steps, CartPole's and Steps-v1's
+    # end when they end): the resumed run goes on with that episode, the same random streams (replay sampling,
+    # noise, SAC's sampling, random actions before learning_starts) and the same simulator state.
+    reference = learn_resumable(EXACT[name], 300, tmp_path / "reference", checkpoint_freq=1000)
+    resumed = _interrupted_and_resumed(EXACT[name], tmp_path / "resumed")
+    assert resumed.num_timesteps == reference.num_timesteps == 300
+    assert _same_training(reference, resumed)
+
+
+def test_without_the_env_state_the_resume_differs(tmp_path, monkeypatch):
+    # The control of the test above: dropping the env state (the former behaviour) changes the run.
+    reference = learn_resumable(EXACT["ddpg-course-ou"], 300, tmp_path / "reference", checkpoint_freq=1000)
+    monkeypatch.setattr(checkpoint_module, "restore_env_state", lambda model, state: False)
+    resumed = _interrupted_and_resumed(EXACT["ddpg-course-ou"], tmp_path / "resumed")
+    assert not _same_training(reference, resumed)
+
+
+class Unpicklable(gym.Wrapper):
+    """A layer holding a lock (which does not pickle)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.lock = threading.Lock()
+
+
+class Extra(gym.Wrapper):
+    """One more layer than the checkpoint's stack had."""
+
+
+def test_env_that_does_not_pickle_resumes_from_a_fresh_episode(tmp_path):
+    factory = course_ddpg(Unpicklable)
+    resumed = _interrupted_and_resumed(factory, tmp_path)
+    assert resumed.num_timesteps == 300
+    buffer = resumed.replay_buffer
+    # The interrupted episode was cut: step 120 starts from a reset, not from where step 119 ended.
+    assert not np.array_equal(buffer.observations[120], buffer.next_observations[119])
+    assert np.array_equal(buffer.observations[119], buffer.next_observations[118])
+
+
+def test_other_env_stack_warns_and_resumes_from_a_fresh_episode(tmp_path):
+    with pytest.raises(TrainingInterrupted):
+        learn_resumable(course_ddpg(), 300, tmp_path, checkpoint_freq=1000, callback=SignalAt(120))
+    with pytest.warns(UserWarning, match=r"env stack is .*Extra.*fresh episode with reseeded random streams"):
+        resumed = learn_resumable(course_ddpg(Extra), 300, tmp_path, checkpoint_freq=1000)
+    assert not np.array_equal(resumed.replay_buffer.observations[120], resumed.replay_buffer.next_observations[119])

@@ -1,4 +1,5 @@
-"""Kill an experiment run with SIGTERM / SIGINT and rerun it: it resumes from its checkpoint."""
+"""Kill an experiment run (SIGTERM, SIGINT, SIGKILL) and rerun it: it resumes from its checkpoint and repeats the
+uninterrupted run exactly."""
 
 import csv
 import json
@@ -32,8 +33,32 @@ def _checkpoint_step(path):
         return 0
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_killed_run_resumes(tmp_path, signum):
+def _rows(path):
+    with open(path, newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def _episodes(monitor):
+    """monitor.csv's episodes (return, length and course metrics), without the wall-clock column."""
+    with open(monitor) as file:
+        lines = file.readlines()[1:]  # the JSON header line
+    rows = list(csv.DictReader(lines))
+    return [{key: value for key, value in row.items() if key != "t"} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The same run, never interrupted: what every resumed run must repeat."""
+    root = tmp_path_factory.mktemp("uninterrupted")
+    script = root / "run.py"
+    script.write_text(SCRIPT)
+    subprocess.run([sys.executable, str(script), str(root / "runs")], check=True, capture_output=True, timeout=300)
+    return root / "runs" / "tiny" / "ddpg" / "seed0"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL])
+def test_killed_run_resumes_exactly(tmp_path, signum, uninterrupted):
+    # SIGTERM/SIGINT checkpoint where they land, mid-episode; SIGKILL leaves the last periodic checkpoint.
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)
     folder = tmp_path / "runs" / "tiny" / "ddpg" / "seed0"
@@ -45,26 +70,29 @@ def test_killed_run_resumes(tmp_path, signum):
     assert process.poll() is None, process.stderr.read() if process.stderr else ""
     process.send_signal(signum)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
-    assert "interrupted" in err
+    if signum == signal.SIGKILL:
+        assert process.returncode == -signal.SIGKILL
+    else:
+        assert process.returncode == 130, err
+        assert "interrupted" in err
     stopped_at = json.loads(state.read_text())["num_timesteps"]
     assert 1250 <= stopped_at < 3000
+    assert stopped_at % 1000 != 0  # mid-episode (the course's episodes are 1000 steps)
     assert not (folder / "result.json").exists()
-    with open(folder / "monitor.csv") as file:
-        episodes_before = len(file.readlines())
 
     subprocess.run([sys.executable, str(script), str(tmp_path / "runs")], check=True, capture_output=True, timeout=300)
     result = json.loads((folder / "result.json").read_text())
     assert result["steps"] == 3000 and result["low_level_steps"] == 3000  # counter restored, not restarted at 0
     assert (folder / "model.zip").is_file() and not (folder / "checkpoints").exists()  # the checkpoint made way
-    with open(folder / "evaluations.csv", newline="") as file:
-        assert [int(row["timesteps"]) for row in csv.DictReader(file)] == [1000, 2000, 3000]  # none lost, none twice
-    with open(folder / "monitor.csv") as file:
-        lines = file.readlines()
-    # Two header lines, then the complete 1000-step episodes: those before the checkpoint, kept, and those of the
-    # resumed run (which starts a new episode); none logged between the checkpoint and the kill survives twice.
-    assert len(lines) == 2 + stopped_at // 1000 + (3000 - stopped_at) // 1000 and episodes_before >= 2
-    assert all(line.split(",")[1] == "1000" for line in lines[2:])
+    rows = _rows(folder / "evaluations.csv")
+    assert [int(row["timesteps"]) for row in rows] == [1000, 2000, 3000]  # none lost, none twice
+    # The resumed run goes on with the interrupted episode, the same random streams and the same simulator state:
+    # every evaluation, the final one and every training episode equal those of the run that was never interrupted.
+    assert rows == _rows(uninterrupted / "evaluations.csv")
+    reference = json.loads((uninterrupted / "result.json").read_text())
+    assert result["final"] == reference["final"] and result["episodes"] == reference["episodes"]
+    assert _episodes(folder / "monitor.csv") == _episodes(uninterrupted / "monitor.csv")
+    assert len(_episodes(folder / "monitor.csv")) == 3
 
 
 PARALLEL = """
