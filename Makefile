@@ -20,7 +20,7 @@ $(VENV)/.demo: $(VENV)/.base
 	touch $@
 
 $(VENV)/.dev: $(VENV)/.base
-	$(PIP) install --quiet -e ".[dev,plots,zoo,video,hub]"
+	$(PIP) install --quiet -e ".[dev,plots,zoo,video,hub,ray]"
 	touch $@
 
 $(VENV)/.docs: $(VENV)/.base

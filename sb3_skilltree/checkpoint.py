@@ -58,7 +58,7 @@ class TrainingInterrupted(RuntimeError):
         self.total_timesteps = total_timesteps
         self.checkpoint_dir = Path(checkpoint_dir)
         self.signum = signum
-        name = signal.Signals(signum).name if signum is not None else "a signal"
+        name = signal.Signals(signum).name if signum is not None else "a stop request"
         super().__init__(
             f"training interrupted by {name} at step {num_timesteps} of {total_timesteps}; checkpoint in "
             f"{self.checkpoint_dir} (run again with the same arguments to resume)"
@@ -220,11 +220,15 @@ class _CheckpointCallback(BaseCallback):
         extra_state: Callable[[], dict[str, Any]] | None,
         saved_at: int,
         run_state: dict[str, Any] | None = None,
+        stop_requested: Callable[[], bool] | None = None,
+        guard: Callable[[], None] | None = None,
     ) -> None:
         super().__init__()
         self.directory, self.total_timesteps, self.freq, self.flag = directory, total_timesteps, freq, flag
         self.extra_state, self.saved_at, self.run_state = extra_state, saved_at, run_state
+        self.stop_requested, self.guard = stop_requested, guard
         self.stopping = False
+        self.requested = False
 
     def _on_training_start(self) -> None:
         # Last of learn()'s set-up (which resets the action noise), right before the first step: the streams and the
@@ -234,12 +238,16 @@ class _CheckpointCallback(BaseCallback):
             self.run_state = None
 
     def _save(self, complete: bool) -> None:
+        if self.guard is not None:
+            self.guard()
         _save(self.model, self.directory, self.total_timesteps, complete, self.extra_state)
         self.saved_at = self.model.num_timesteps
 
     def _on_rollout_start(self) -> None:
         steps = self.model.num_timesteps
-        if self.flag.signum is not None:
+        if self.flag.signum is None and not self.requested and self.stop_requested is not None:
+            self.requested = bool(self.stop_requested())
+        if self.flag.signum is not None or self.requested:
             if steps != self.saved_at:
                 self._save(complete=False)
             self.stopping = True  # SB3 runs one more env step, then our _on_step stops it (that step is dropped)
@@ -247,6 +255,8 @@ class _CheckpointCallback(BaseCallback):
             self._save(complete=False)
 
     def _on_step(self) -> bool:
+        if self.guard is not None:
+            self.guard()
         return not self.stopping
 
     def _on_training_end(self) -> None:
@@ -273,6 +283,8 @@ def learn_resumable(
     extra_state: Callable[[], dict[str, Any]] | None = None,
     restore_extra_state: Callable[[dict[str, Any]], None] | None = None,
     tb_log_name: str = "run",
+    stop_requested: Callable[[], bool] | None = None,
+    guard: Callable[[], None] | None = None,
 ) -> BaseAlgorithm:
     """``model_factory().learn(total_timesteps)``, checkpointed to ``checkpoint_dir`` and resumed from it.
 
@@ -289,6 +301,10 @@ def learn_resumable(
     :param restore_extra_state: called with that state when a checkpoint is loaded
     :param tb_log_name: ``learn``'s TensorBoard run name (with the model's ``tensorboard_log``); a resumed run goes
         on writing to the latest run of that name
+    :param stop_requested: polled where a rollout starts; True stops training as a signal would (a checkpoint, then
+        :class:`TrainingInterrupted` with ``signum`` None)
+    :param guard: called at every step and before every checkpoint write; an exception it raises ends training at
+        once, with nothing more written (a lost lease)
     :return: the trained model
     :raises TypeError: ``total_timesteps`` or ``checkpoint_freq`` is not an integer
     :raises ValueError: ``total_timesteps`` or ``checkpoint_freq`` < 1, or a checkpoint from another algorithm or
@@ -318,7 +334,15 @@ def learn_resumable(
         if flag.signum is not None:  # a signal while building/loading: nothing new to save
             raise TrainingInterrupted(model.num_timesteps, total_timesteps, directory, flag.signum)
         checkpoints = _CheckpointCallback(
-            directory, total_timesteps, checkpoint_freq, flag, extra_state, model.num_timesteps, run_state
+            directory,
+            total_timesteps,
+            checkpoint_freq,
+            flag,
+            extra_state,
+            model.num_timesteps,
+            run_state,
+            stop_requested,
+            guard,
         )
         model.learn(
             total_timesteps - model.num_timesteps,
@@ -327,6 +351,6 @@ def learn_resumable(
             progress_bar=progress_bar,
             tb_log_name=tb_log_name,
         )
-        if flag.signum is not None:
+        if flag.signum is not None or checkpoints.requested:
             raise TrainingInterrupted(checkpoints.saved_at, total_timesteps, directory, flag.signum)
     return model

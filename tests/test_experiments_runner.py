@@ -14,7 +14,8 @@ from sb3_skilltree.experiments import (
     run_experiment,
     write_report,
 )
-from sb3_skilltree.experiments.runner import RunJob, _job, run_dir
+from sb3_skilltree.experiments.launch import RunJob, _job
+from sb3_skilltree.experiments.runner import run_dir
 from sb3_skilltree.tree.spec import TreeSpecError
 
 TINY = {"learning_starts": 100, "policy_kwargs": {"net_arch": [16, 16]}, "buffer_size": 2000}

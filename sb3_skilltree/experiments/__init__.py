@@ -3,7 +3,8 @@
 from sb3_skilltree.experiments.aggregate import aggregate, iqm, stratified_bootstrap_ci
 from sb3_skilltree.experiments.configs import EXPERIMENTS, Arm, Experiment, get_experiment
 from sb3_skilltree.experiments.report import write_report
-from sb3_skilltree.experiments.runner import check_experiment, run_experiment, run_one
+from sb3_skilltree.experiments.launch import run_experiment
+from sb3_skilltree.experiments.runner import check_experiment, run_one
 
 __all__ = [
     "EXPERIMENTS",

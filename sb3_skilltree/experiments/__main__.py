@@ -6,6 +6,7 @@ Examples::
     python -m sb3_skilltree.experiments walk                      # default seeds and budget, one process per core
     python -m sb3_skilltree.experiments jump --arms ddpg_dense naf_dense --seeds 0 1 2 --steps 50000
     python -m sb3_skilltree.experiments steps --report-only
+    python -m sb3_skilltree.experiments walk --backend ray --address auto   # on a Ray cluster (docs/scaling.md)
 
 Rerunning a command skips finished runs and resumes interrupted ones (Ctrl-C or SIGTERM checkpoint first).
 """
@@ -23,7 +24,9 @@ from sb3_skilltree.checkpoint import TrainingInterrupted
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
-from sb3_skilltree.experiments.runner import check_experiment, run_experiment
+from sb3_skilltree.experiments.launch import BACKENDS, run_experiment
+from sb3_skilltree.experiments.ray_backend import ClusterError, check_address, import_ray
+from sb3_skilltree.experiments.runner import check_experiment
 from sb3_skilltree.hyperparams import HyperparameterError
 from sb3_skilltree.version import __version__
 
@@ -43,6 +46,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--hyperparams-dir", help="folder of <algorithm>.yml zoo files (default: zoo_hyperparams/)")
     parser.add_argument("--report-only", action="store_true", help="only write the report from finished runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--backend", choices=BACKENDS, default="local", help="local processes (default) or Ray tasks")
+    parser.add_argument("--address", default="auto", help="(ray) the cluster: auto, or HOST:PORT of its head node")
+    parser.add_argument("--cpus-per-run", type=float, default=1.0, help="(ray) CPUs each run reserves (default 1)")
+    parser.add_argument(
+        "--max-retries", type=int, default=3, help="(ray) reruns of a task whose worker died; it resumes (default 3)"
+    )
+    parser.add_argument(
+        "--lease-ttl", type=float, default=60.0, help="seconds without a heartbeat before another worker takes a run over"
+    )
     parser.add_argument(
         "--tensorboard-log",
         help="TensorBoard folder: one run per (arm, seed) under <folder>/<experiment>/, with course metrics",
@@ -75,7 +87,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds = args.seeds
         check_experiment(experiment, seeds, args.runs_dir)
         check_tensorboard_log(args.tensorboard_log)
-    except (TypeError, ValueError, ImportError, HyperparameterError) as error:
+        if args.backend == "ray" and not args.report_only:
+            import_ray()
+            check_address(args.address)
+    except (TypeError, ValueError, ImportError, ConnectionError, HyperparameterError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if not args.report_only:
@@ -88,7 +103,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.checkpoint_freq,
                 progress_bar=not args.no_progress,
                 tensorboard_log=args.tensorboard_log,
+                backend=args.backend,
+                address=args.address,
+                cpus_per_run=args.cpus_per_run,
+                max_retries=args.max_retries,
+                lease_ttl=args.lease_ttl,
+                heartbeat=min(10.0, args.lease_ttl / 6),
             )
+        except (TypeError, ValueError, ConnectionError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        except ClusterError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         except (KeyboardInterrupt, TrainingInterrupted):
             print(
                 f"\ninterrupted: checkpoints are under {os.path.join(args.runs_dir, experiment.name)}; "

@@ -12,12 +12,9 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import asdict, dataclass
-from multiprocessing import get_context
+from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +23,13 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_skilltree.callbacks import CourseMetricsCallback, check_tensorboard_log
+from sb3_skilltree.callbacks import CourseMetricsCallback
 from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
+from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, Lease, LeaseCallback
 from sb3_skilltree.experiments.training import (
     EVAL_FIELDS,
     EvaluationCallback,
@@ -216,6 +214,7 @@ def run_one(
     progress_bar: bool = True,
     position: int = 0,
     tensorboard_log: str | Path | None = None,
+    lease: Lease | None = None,
 ) -> dict[str, Any]:
     """Train and evaluate one (arm, seed), resuming from its checkpoint; a finished run is only read back.
 
@@ -227,7 +226,10 @@ def run_one(
     :param progress_bar: show a progress bar
     :param position: line of the progress bar
     :param tensorboard_log: TensorBoard folder: the run logs to ``<folder>/<experiment>/<arm>_seed<seed>_1``
+    :param lease: the run folder's lease, held by the caller: checked before every write (a lost lease raises
+        :class:`~sb3_skilltree.experiments.lease.LeaseLost` with nothing more written), its stop file honoured
     :return: the result (also in ``result.json``)
+    :raises TrainingInterrupted: on SIGINT/SIGTERM or the lease's stop request, after the checkpoint
     """
     directory = run_dir(runs_dir, experiment, arm, seed)
     if (directory / RESULT).is_file():
@@ -241,15 +243,18 @@ def run_one(
     context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard)
     clock = _RunClock(context, resume_state)
     per_meta_step = arm.option_steps if arm.is_meta else 1  # checkpoint_freq is given in low-level steps
+    callbacks = _callbacks(experiment, arm, seed, context, directory, progress_bar, position)
     model = learn_resumable(
         context.make_model,
         arm.steps,
         directory / "checkpoints",
         checkpoint_freq=max(1, checkpoint_freq // per_meta_step),
-        callback=_callbacks(experiment, arm, seed, context, directory, progress_bar, position),
+        callback=callbacks if lease is None else [LeaseCallback(lease), *callbacks],
         extra_state=clock.extra_state,
         restore_extra_state=clock.restore,
         tb_log_name=f"{arm.name}_seed{seed}",
+        stop_requested=None if lease is None else lambda: lease.stop_requested,
+        guard=None if lease is None else lease.check,
     )
     rows = evaluation_rows(context.evaluate(model, experiment.final_episodes), model.num_timesteps, context.counter.steps)
     result = {
@@ -263,153 +268,61 @@ def run_one(
         "final": {key: float(np.mean([row[key] for row in rows])) for key in EVAL_FIELDS[3:]},
         "episodes": rows,
     }
+    if lease is not None:
+        lease.check()
     _finish(directory, result)
     return result
 
 
-@dataclass(frozen=True)
-class RunJob:
-    """One (arm, seed) for a worker process of :func:`run_experiment`.
+def attempt_run(
+    experiment: Experiment,
+    arm: Arm,
+    seed: int,
+    runs_dir: str | Path,
+    driver: str,
+    checkpoint_freq: int = 5000,
+    progress_bar: bool = False,
+    position: int = 0,
+    tensorboard_log: str | Path | None = None,
+    lease_ttl: float = DEFAULT_TTL,
+    heartbeat: float = DEFAULT_HEARTBEAT,
+    stop_file: str | Path | None = None,
+    node: str | None = None,
+) -> dict[str, Any] | None:
+    """One attempt at a run under the run folder's lease: it waits while another live worker holds the run, then
+    trains it (:func:`run_one`), or reads back the result that worker wrote.
 
     :param experiment: the experiment
     :param arm: the arm
     :param seed: the seed
-    :param runs_dir: root of all runs
+    :param runs_dir: root of all runs (a folder every worker sees)
+    :param driver: the driver's id, written in the lease
     :param checkpoint_freq: low-level steps between checkpoints
     :param progress_bar: show a progress bar
-    :param slots: queue of free progress-bar lines (a manager proxy shared by the workers)
-    :param stop: event set on an interrupt (a manager proxy): queued jobs then return at once
-    :param tensorboard_log: TensorBoard folder (None: none)
+    :param position: line of the progress bar
+    :param tensorboard_log: TensorBoard folder
+    :param lease_ttl: seconds without a heartbeat after which another worker may take the run over
+    :param heartbeat: seconds between the lease's heartbeats
+    :param stop_file: a file whose existence asks the run to checkpoint and stop (the driver's Ctrl-C)
+    :param node: where this attempt runs, for the lease's record (a Ray node id)
+    :return: the result, or None if a stop was asked for before the run could start
+    :raises TrainingInterrupted: stopped (stop file, SIGINT, SIGTERM) after the checkpoint
+    :raises LeaseLost: another worker took the run over; nothing more was written
     """
-
-    experiment: Experiment
-    arm: Arm
-    seed: int
-    runs_dir: str
-    checkpoint_freq: int
-    progress_bar: bool
-    slots: Any
-    stop: Any
-    tensorboard_log: str | None = None
-
-
-def _job(job: RunJob) -> dict[str, Any] | None:
-    if job.stop.is_set():  # the pool hands out queued jobs even after an interrupt: skip them
-        return None
-    position = job.slots.get()
+    folder = run_dir(runs_dir, experiment, arm, seed)
+    lease = Lease(folder, driver, lease_ttl, heartbeat, stop_file, node)
+    stop = None if stop_file is None else Path(stop_file)
+    while True:
+        if (folder / RESULT).is_file():  # finished, by another worker or an earlier attempt
+            return json.loads((folder / RESULT).read_text())
+        if stop is not None and stop.exists():
+            return None
+        if lease.acquire():
+            break
+        time.sleep(min(1.0, heartbeat))
     try:
-        return run_one(
-            job.experiment,
-            job.arm,
-            job.seed,
-            job.runs_dir,
-            job.checkpoint_freq,
-            job.progress_bar,
-            position,
-            job.tensorboard_log,
-        )
+        if not (folder / RESULT).is_file():  # not finished meanwhile either: this attempt trains
+            lease.log_taken()
+        return run_one(experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar, position, tensorboard_log, lease)
     finally:
-        job.slots.put(position)
-
-
-def _pending(experiment: Experiment, jobs: list[tuple[Arm, int]], runs_dir: str | Path) -> list[tuple[Arm, int]]:
-    """The (arm, seed) pairs without a ``result.json``, longest runs first (no core idles while one finishes alone)."""
-    todo = [(a, s) for a, s in jobs if not (run_dir(runs_dir, experiment, a, s) / RESULT).is_file()]
-    todo.sort(key=lambda job: -job[0].steps * (job[0].option_steps if job[0].is_meta else 1))
-    return todo
-
-
-def run_experiment(
-    experiment: Experiment,
-    seeds: Sequence[int] | None = None,
-    runs_dir: str | Path = "runs",
-    workers: int | None = None,
-    checkpoint_freq: int = 5000,
-    progress_bar: bool = True,
-    log: Callable[[str], None] = print,
-    tensorboard_log: str | Path | None = None,
-) -> list[dict[str, Any]]:
-    """Run every (arm, seed) of ``experiment``, ``workers`` processes at a time (default: one per core).
-
-    :param experiment: the experiment (its arms; see :meth:`Experiment.with_steps` for other budgets)
-    :param seeds: seeds of every arm (default: each arm's own ``seeds``, else the experiment's)
-    :param runs_dir: root of all runs
-    :param workers: parallel processes; 1 runs in this process
-    :param checkpoint_freq: low-level steps between checkpoints
-    :param progress_bar: show one progress bar per run
-    :param log: where messages go
-    :param tensorboard_log: TensorBoard folder: one run per (arm, seed) under ``<folder>/<experiment>/``, with SB3's
-        figures, the course metrics, a meta-controller's skill choices and each evaluation (``eval/``)
-    :return: the results of every run
-    :raises KeyboardInterrupt: on Ctrl-C or SIGTERM, once every running run has written its checkpoint
-    :raises ValueError: ``tensorboard_log`` is a file (before any run starts)
-    :raises ImportError: ``tensorboard_log`` without the tensorboard package
-    """
-    check_experiment(experiment, seeds, runs_dir)
-    tensorboard_log = check_tensorboard_log(tensorboard_log)
-    jobs = [(arm, seed) for arm in experiment.arms for seed in arm_seeds(experiment, arm, seeds)]
-    todo = _pending(experiment, jobs, runs_dir)
-    log(
-        f"[{experiment.name}] {len(jobs)} runs, {len(jobs) - len(todo)} already done, under {Path(runs_dir) / experiment.name}"
-    )
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    if workers == 1:
-        for arm, seed in todo:
-            run_one(experiment, arm, seed, runs_dir, checkpoint_freq, progress_bar, tensorboard_log=tensorboard_log)
-    elif todo:
-        tensorboard = None if tensorboard_log is None else str(tensorboard_log)
-        _run_pool(experiment, todo, runs_dir, workers, checkpoint_freq, progress_bar, tensorboard)
-    return [json.loads((run_dir(runs_dir, experiment, a, s) / RESULT).read_text()) for a, s in jobs]
-
-
-def _stop_pool(pool: ProcessPoolExecutor, stop: Any) -> None:
-    """After an interrupt: running jobs checkpoint on SIGINT/SIGTERM and stop; queued ones see ``stop`` and return."""
-    stop.set()
-    processes = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
-        process.join(timeout=600)
-
-
-def _run_pool(
-    experiment: Experiment,
-    todo: list[tuple[Arm, int]],
-    runs_dir: str | Path,
-    workers: int,
-    checkpoint_freq: int,
-    progress_bar: bool,
-    tensorboard_log: str | None = None,
-) -> None:
-    """Run ``todo`` in ``workers`` spawned processes; on SIGINT/SIGTERM, stop them all after their checkpoints."""
-    context = get_context("spawn")  # fresh interpreters: no forked torch/MuJoCo state
-    with context.Manager() as manager:
-        slots, stop = manager.Queue(), manager.Event()
-        for slot in range(workers):
-            slots.put(slot)
-        pool = ProcessPoolExecutor(workers, mp_context=context)
-        previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-        try:
-            futures: list[Future] = [
-                pool.submit(
-                    _job, RunJob(experiment, a, s, str(runs_dir), checkpoint_freq, progress_bar, slots, stop, tensorboard_log)
-                )
-                for a, s in todo
-            ]
-            errors = [f.exception() for f in futures]
-        except KeyboardInterrupt:
-            _stop_pool(pool, stop)
-            raise
-        finally:
-            signal.signal(signal.SIGTERM, previous)
-        pool.shutdown(wait=True)
-    failed = [(job, e) for job, e in zip(todo, errors, strict=True) if e is not None]
-    if failed:
-        (arm, seed), error = failed[0]
-        raise RuntimeError(f"{len(failed)} run(s) failed; first: {arm.name} seed {seed}: {error}") from error
-
-
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+        lease.release()
