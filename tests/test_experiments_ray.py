@@ -7,10 +7,12 @@ the Ray runs must equal, whether they ran straight through, had their worker kil
 import csv
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -47,16 +49,18 @@ def tiny(steps: int, seeds: tuple[int, ...]) -> Experiment:
 
 @pytest.fixture(scope="module")
 def cluster():
-    memory = 80 * 1024**2
+    # A short temporary folder of its own (Ray's sockets live there; a deep pytest path can exceed their length limit)
+    memory, temp_dir = 80 * 1024**2, tempfile.mkdtemp(prefix="ray-")
     cluster = Cluster(
         initialize_head=True,
-        head_node_args={"num_cpus": 1, "object_store_memory": memory},
+        head_node_args={"num_cpus": 1, "object_store_memory": memory, "temp_dir": temp_dir},
         enable_token_auth=False,
     )
-    cluster.add_node(num_cpus=1, object_store_memory=memory)
+    cluster.add_node(num_cpus=1, object_store_memory=memory, temp_dir=temp_dir)
     cluster.wait_for_nodes()
     yield cluster
     cluster.shutdown()
+    shutil.rmtree(temp_dir, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
