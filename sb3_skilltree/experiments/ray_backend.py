@@ -30,8 +30,10 @@ from sb3_skilltree.experiments.runner import RESULT, attempt_run, run_dir
 #: Ray versions this backend is tested with: at least the first, below the second.
 RAY_VERSIONS = ((2, 40), (3, 0))
 RAY_EXTRA = "pip install 'sb3-skilltree[ray]'"
-#: Seconds to wait for a cluster's address to answer, and for every node's check of the runs folder.
+#: Seconds to wait for a cluster's address to answer.
 CONNECT_TIMEOUT = 30.0
+#: Seconds to wait for every node's check of the runs folder (a node may first have to start a worker process).
+PROBE_TIMEOUT = 120.0
 #: Seconds the driver waits, after Ctrl-C, for the runs to checkpoint before it cancels them.
 STOP_GRACE = 300.0
 
@@ -87,24 +89,33 @@ def check_address(address: str | None, timeout: float = CONNECT_TIMEOUT) -> None
         ) from None
 
 
-def _probe(runs_dir: str, token: str) -> tuple[str, str | None]:
-    """On one node: is the driver's runs folder the same folder here, and writable? (node IP, error or None)"""
-    import ray
+def _folder_probe() -> Callable[[str, str], tuple[str, str | None]]:
+    """The task each node runs: is the driver's runs folder the same folder there, and writable?
 
-    node = ray.util.get_node_ip_address()
-    folder = Path(runs_dir)
-    if not (folder / token).is_file():
-        return node, f"does not see {folder / token}, which the driver wrote: {runs_dir} is not a shared folder"
-    try:
-        probe = folder / f"{token}.{node}"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as error:
-        return node, f"cannot write to {runs_dir}: {error}"
-    return node, None
+    Made here, as a closure, so that Ray ships it by value and a worker runs it without importing this package
+    (which imports torch and MuJoCo: slow for a worker starting on a busy node).
+    """
+
+    def probe(runs_dir: str, token: str) -> tuple[str, str | None]:
+        import pathlib
+
+        import ray
+
+        node = ray.util.get_node_ip_address()
+        folder = pathlib.Path(runs_dir)
+        if not (folder / token).is_file():
+            return node, f"does not see {folder / token}, which the driver wrote: {runs_dir} is not a shared folder"
+        try:
+            (folder / f"{token}.{node}").write_text("ok")
+            (folder / f"{token}.{node}").unlink()
+        except OSError as error:
+            return node, f"cannot write to {runs_dir}: {error}"
+        return node, None
+
+    return probe
 
 
-def check_nodes(ray: Any, runs_dir: Path, timeout: float = CONNECT_TIMEOUT) -> list[str]:
+def check_nodes(ray: Any, runs_dir: Path, timeout: float = PROBE_TIMEOUT) -> list[str]:
     """Every alive node sees the driver's runs folder and can write to it.
 
     :param ray: the connected Ray module
@@ -123,7 +134,7 @@ def check_nodes(ray: Any, runs_dir: Path, timeout: float = CONNECT_TIMEOUT) -> l
     except OSError as error:
         raise ClusterError(f"the driver cannot write the runs folder {runs_dir}: {error}") from None
     try:
-        probe = ray.remote(num_cpus=0)(_probe)
+        probe = ray.remote(num_cpus=0)(_folder_probe())
         nodes = [node for node in ray.nodes() if node.get("Alive")]
         refs = [
             probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(node["NodeID"], soft=False)).remote(
