@@ -19,6 +19,9 @@ def test_list(capsys):
         (["walk", "--workers", "0"], "--workers must be an integer >= 1, got 0"),
         (["walk", "--checkpoint-freq", "0"], "--checkpoint-freq must be an integer >= 1, got 0"),
         (["walk", "--seeds", "-1"], "seeds[0] must be an integer >= 0, got -1"),
+        (["walk", "--cpus-per-run", "0"], "--cpus-per-run must be in (0.0, inf), got 0.0"),
+        (["walk", "--max-retries", "-1"], "--max-retries must be an integer >= 0, got -1"),
+        (["walk", "--lease-ttl", "0"], "lease_ttl must be in (0.0, inf), got 0.0"),
     ],
 )
 def test_bad_arguments_exit_2_before_training(tmp_path, capsys, argv, match):

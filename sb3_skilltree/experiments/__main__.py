@@ -21,10 +21,11 @@ from dataclasses import replace
 
 from sb3_skilltree.callbacks import check_tensorboard_log
 from sb3_skilltree.checkpoint import TrainingInterrupted
-from sb3_skilltree.common.checks import check_int
+from sb3_skilltree.common.checks import check_int, check_number
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.launch import BACKENDS, run_experiment
+from sb3_skilltree.experiments.lease import check_lease_times
 from sb3_skilltree.experiments.ray_backend import ClusterError, check_address, import_ray
 from sb3_skilltree.experiments.runner import check_experiment
 from sb3_skilltree.hyperparams import HyperparameterError
@@ -87,6 +88,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds = args.seeds
         check_experiment(experiment, seeds, args.runs_dir)
         check_tensorboard_log(args.tensorboard_log)
+        check_number("--cpus-per-run", args.cpus_per_run, 0.0, low_open=True)
+        check_int("--max-retries", args.max_retries, low=0)
+        heartbeat = min(10.0, args.lease_ttl / 6)
+        check_lease_times(args.lease_ttl, heartbeat)
         if args.backend == "ray" and not args.report_only:
             import_ray()
             check_address(args.address)
@@ -108,12 +113,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cpus_per_run=args.cpus_per_run,
                 max_retries=args.max_retries,
                 lease_ttl=args.lease_ttl,
-                heartbeat=min(10.0, args.lease_ttl / 6),
+                heartbeat=heartbeat,
             )
-        except (TypeError, ValueError, ConnectionError) as error:
-            print(f"error: {error}", file=sys.stderr)
-            return 2
-        except ClusterError as error:
+        except (ConnectionError, ClusterError) as error:  # found once connected: a node, or the cluster gone meanwhile
             print(f"error: {error}", file=sys.stderr)
             return 2
         except (KeyboardInterrupt, TrainingInterrupted):

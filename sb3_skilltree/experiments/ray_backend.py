@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 from sb3_skilltree.checkpoint import TrainingInterrupted
 from sb3_skilltree.experiments.configs import Arm, Experiment
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, read_lease
-from sb3_skilltree.experiments.runner import RESULT, attempt_run, run_dir
+from sb3_skilltree.experiments.runner import attempt_run, run_dir
 
 #: Ray versions this backend is tested with: at least the first, below the second.
 RAY_VERSIONS = ((2, 40), (3, 0))
@@ -193,7 +193,8 @@ def run_on_ray(
     :param todo: the (arm, seed) runs to run
     :param runs_dir: root of all runs, a folder every node sees
     :param driver: this driver's id
-    :param address: the cluster (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``)
+    :param address: the cluster (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``), already checked by
+        :func:`check_address` (``run_experiment`` does)
     :param cpus_per_run: CPUs each run reserves
     :param max_retries: how often Ray reruns a task whose worker died
     :param checkpoint_freq: low-level steps between checkpoints
@@ -207,7 +208,6 @@ def run_on_ray(
     :raises RuntimeError: a run failed (the first failure named)
     """
     ray = import_ray()
-    check_address(address)
     runs_dir = Path(runs_dir).resolve()
     tensorboard = None if tensorboard_log is None else str(Path(tensorboard_log).resolve())
     ray.init(address=address, log_to_driver=False, ignore_reinit_error=True)
@@ -249,20 +249,18 @@ def _wait(
     """Wait for every task, showing runs done and the steps of those in flight; the failures."""
     pending = list(refs)
     failures: list[tuple[tuple[Arm, int], BaseException]] = []
-    total_steps = sum(arm.steps for arm, _ in refs.values())
+    total_steps, finished = sum(arm.steps for arm, _ in refs.values()), 0
     bar = tqdm(total=len(refs), desc=f"{experiment.name} (ray)", unit="run", disable=not progress_bar)
     try:
         while pending:
             done, pending = ray.wait(pending, num_returns=1, timeout=1.0)
             for ref in done:
                 try:
-                    ray.get(ref)
+                    if ray.get(ref) is not None:  # None: stopped before it finished
+                        finished += refs[ref][0].steps
                 except Exception as error:  # a run's own error (Ray wraps it): report it, let the others finish
                     failures.append((refs[ref], error))
                 bar.update(1)
-            finished = sum(
-                arm.steps for arm, seed in refs.values() if (run_dir(runs_dir, experiment, arm, seed) / RESULT).is_file()
-            )
             in_flight = sum(
                 int((read_lease(run_dir(runs_dir, experiment, arm, seed)) or {}).get("num_timesteps", 0))
                 for ref in pending
