@@ -10,7 +10,7 @@ interquartile range.
 
 Courses run with ``terminate_when_flipped=False`` (and CheetahSteps-v1 also without success termination and with
 1000-step episodes), so that every env has HalfCheetah-v5's episode structure; the extra row
-``CheetahSteps-v1 (250-step episodes)`` is v1 as registered, apart from flips, to show the cost of its resets.
+``CheetahSteps-v1 (180-step episodes)`` is v1 as registered, apart from flips, to show the cost of its resets.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import numpy as np
 
 import sb3_skilltree
 from sb3_skilltree.envs import COURSE_IDS
+from sb3_skilltree.envs.courses import STEPS_V1_MAX_STEPS
 
 REFERENCE = "HalfCheetah-v5"
 STEPS_V1 = "SkillTree/CheetahSteps-v1"
@@ -43,7 +44,7 @@ def benchmarked_envs() -> dict[str, tuple[str, dict[str, object]]]:
     envs: dict[str, tuple[str, dict[str, object]]] = {REFERENCE: (REFERENCE, {})}
     for env_id in COURSE_IDS:
         envs[env_id] = (env_id, V1_SAME_EPISODES if env_id == STEPS_V1 else SAME_EPISODES)
-    envs[f"{STEPS_V1} (250-step episodes)"] = (STEPS_V1, SAME_EPISODES)
+    envs[f"{STEPS_V1} ({STEPS_V1_MAX_STEPS}-step episodes)"] = (STEPS_V1, SAME_EPISODES)
     return envs
 
 

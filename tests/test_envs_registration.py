@@ -20,7 +20,7 @@ def test_all_courses_registered():
         "SkillTree/CheetahSteps-v1",
     }
     for env_id in COURSE_IDS:
-        assert gym.spec(env_id).max_episode_steps == (250 if env_id == "SkillTree/CheetahSteps-v1" else 1000)
+        assert gym.spec(env_id).max_episode_steps == (180 if env_id == "SkillTree/CheetahSteps-v1" else 1000)
 
 
 @pytest.mark.parametrize("env_id", COURSE_IDS)

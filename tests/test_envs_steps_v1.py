@@ -29,14 +29,14 @@ def ray_height(env: CheetahCourseEnv, x: float) -> float:
 
 def test_registration_and_defaults():
     spec = gym.spec(ENV_ID)
-    assert spec.max_episode_steps == 250
+    assert spec.max_episode_steps == 180
     env = gym.make(ENV_ID).unwrapped
     assert isinstance(env, CheetahCourseEnv)
-    assert env._step_limit == 250 and env._terminate_on_success and env._terminate_when_flipped
+    assert env._step_limit == 180 and env._terminate_on_success and env._terminate_when_flipped
     layout = env.layout
     assert isinstance(layout, ShuffledBoxes)
-    assert layout.kinds == (BoxKind("low", 2, (0.10, 0.25), 1.0), BoxKind("tall", 2, (0.50, 0.65), 0.8))
-    assert (layout.gap_range, layout.first_box, layout.finish_distance) == ((3.0, 5.0), 3.0, 3.0)
+    assert layout.kinds == (BoxKind("low", 2, (0.05, 0.15), 1.0), BoxKind("tall", 2, (0.50, 0.65), 0.8))
+    assert (layout.gap_range, layout.first_box, layout.finish_distance) == ((3.0, 5.0), (6.0, 10.0), 3.0)
 
 
 def test_reset_info_and_property_describe_the_layout():
@@ -103,7 +103,7 @@ def test_drawn_layouts_respect_their_ranges():
         orders.add(tuple(kinds))
         assert sorted(kinds) == ["low", "low", "tall", "tall"]
         low, tall = kinds == "low", kinds == "tall"
-        assert np.all((0.10 <= heights[low]) & (heights[low] <= 0.25))
+        assert np.all((0.05 <= heights[low]) & (heights[low] <= 0.15))
         assert np.all((0.50 <= heights[tall]) & (heights[tall] <= 0.65))
         np.testing.assert_array_equal(lengths[low], 1.0)
         np.testing.assert_array_equal(lengths[tall], 0.8)
@@ -212,7 +212,7 @@ def test_success_does_not_terminate_when_asked_not_to():
 def test_truncation_at_the_step_limit():
     env = gym.make(ENV_ID)
     env.reset(seed=0)
-    flags = [env.step(ZERO)[2:4] for _ in range(250)]  # standing still: never terminated
+    flags = [env.step(ZERO)[2:4] for _ in range(180)]  # standing still: never terminated
     assert flags[-1] == (False, True) and not any(truncated for _, truncated in flags[:-1])
     # max_steps is the env's own limit, inside the registration's TimeLimit
     env = gym.make(ENV_ID, max_steps=7)
@@ -228,7 +228,7 @@ def test_truncation_at_the_step_limit():
 def test_pickle_and_rebuild():
     env = gym.make(ENV_ID, num_tall=3, gap_range=(2.0, 2.5)).unwrapped
     clone = pickle.loads(pickle.dumps(env))
-    assert clone.layout == env.layout and clone._step_limit == 250
+    assert clone.layout == env.layout and clone._step_limit == 180
     obs_a, info_a = env.reset(seed=3)
     obs_b, info_b = clone.reset(seed=3)
     np.testing.assert_array_equal(obs_a, obs_b)

@@ -23,7 +23,7 @@ from sb3_skilltree.envs.obstacles import MAX_HEIGHT, START_CLEARANCE, BoxObstacl
 #: How far (m) the walking course's finish line is: ``is_success`` on CheetahWalk means reaching it upright.
 WALK_FINISH_X = 25.0
 #: CheetahSteps-v1's step limit: the env truncates after it, and it is the registration's ``max_episode_steps``.
-STEPS_V1_MAX_STEPS = 250
+STEPS_V1_MAX_STEPS = 180
 
 
 def cheetah_walk(finish_x: float | None = WALK_FINISH_X, **kwargs: Any) -> CheetahCourseEnv:
@@ -134,12 +134,12 @@ def _step_heights(step_heights: Sequence[float] | None, num_steps: int | None) -
 def cheetah_steps_v1(
     num_low: int = 2,
     num_tall: int = 2,
-    low_height_range: tuple[float, float] = (0.10, 0.25),
+    low_height_range: tuple[float, float] = (0.05, 0.15),
     tall_height_range: tuple[float, float] = (0.50, 0.65),
     low_length: float = 1.0,
     tall_length: float = 0.8,
     gap_range: tuple[float, float] = (3.0, 5.0),
-    first_box: float | tuple[float, float] = 3.0,
+    first_box: float | tuple[float, float] = (6.0, 10.0),
     finish_distance: float = 3.0,
     max_steps: int = STEPS_V1_MAX_STEPS,
     terminate_on_success: bool = True,
@@ -151,7 +151,7 @@ def cheetah_steps_v1(
     ``SkillTree/CheetahSteps-v1``. At every reset, with the env's seeded ``np_random`` only, the ``num_low`` low
     and ``num_tall`` tall boxes are put in a uniformly random order, each box gets a height drawn from its
     kind's range, and the flat ground between consecutive boxes is drawn from ``gap_range`` (with the defaults
-    the finish line is 18.6--24.6 m from the start, 21.6 m on average). A low box is one a runner crosses in
+    the finish line is 21.6--31.6 m from the start, 26.6 m on average). A low box is one a runner crosses in
     stride; a tall one needs a jump (or a slow scramble).
 
     **Success** (``info["is_success"]``): the torso's centre crosses the finish line, ``finish_distance`` past the
@@ -160,11 +160,13 @@ def cheetah_steps_v1(
     far face), within ``max_steps`` steps. Success ends the episode (``terminate_on_success``), so does a
     flip (``terminate_when_flipped``); after ``max_steps`` steps the episode is truncated.
 
-    Why these heights and this step limit (measured with the shipped walker, ``pretrained/walk.skill.pt``, on
-    single 0.5 m-long boxes 8 m ahead, 12 episodes each): it crosses 0.30 m boxes in a median of 21 steps from
-    reaching them, but needs a median 125 steps for 0.45 m, 78 for 0.55 m (10/12 within 400 steps) and clears
-    0.65 m only 3/12 times (4 flips). A walker scrambles over tall boxes slowly: at ~4 m/s (~0.2 m per step) the
-    course takes ~110--130 steps, so 250 steps leave slack for clean jumps but not for long scrambles.
+    Why these numbers (measured on held-out layouts with ``benchmarks/hand_over_gates.py``, docs/results.md): the
+    shipped walker ``walk_v1`` covers 48--53 m in 150 steps on flat ground, twice what the jumpers do (19--28 m).
+    It crosses 0.05--0.15 m boxes in stride (4 of them: success 0.90) but slows on 0.10--0.25 m ones, and clears
+    about 1 % of the 0.50--0.65 m tall boxes, 0.8 m long (at 0.5 m long a walker scrambled over 37 % of them). The
+    6--10 m run-in and the short gaps leave flat ground where the walker's speed counts: the jumper alone
+    finishes in a median of ~205 steps, the walker handing over to it before each tall box in ~170, so the
+    180-step limit makes choosing the skill worth it (with the first box 3 m out, choosing was worth ~0.1 less).
 
     Reset ``info`` (and :attr:`CheetahCourseEnv.episode_layout`) gives the episode's layout in course order:
     ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``, ``obstacle_kinds`` (``"low"``/``"tall"``) and
@@ -181,7 +183,7 @@ def cheetah_steps_v1(
     :param first_box: distance (m) from the start to the first box's near face, >= 1.0: a number, or a
         ``(low, high)`` range drawn per episode
     :param finish_distance: distance (m) from the last box's far face to the finish line, >= 0
-    :param max_steps: the step limit, an integer >= 1. The registration's ``TimeLimit`` is 250 steps: for a
+    :param max_steps: the step limit, an integer >= 1. The registration's ``TimeLimit`` is 180 steps: for a
         longer limit through ``gymnasium.make``, pass ``max_episode_steps`` too (or ``max_episode_steps=-1``)
     :param terminate_on_success: end the episode on success
     :param terminate_when_flipped: end the episode when the cheetah flips
