@@ -24,6 +24,8 @@ from sb3_skilltree.envs.terrain import TerrainProfile
 
 #: Half the torso capsule's length: an obstacle counts as cleared once ``x_position - TORSO_HALF_LENGTH`` passed its end.
 TORSO_HALF_LENGTH = 0.5
+#: From the torso's centre to the front of the cheetah's head (m): ``next_obstacle_distance`` is measured from there.
+NOSE_OFFSET = 0.75
 #: Clearance (m) of the torso above an obstacle's top for ``reward_stand`` (the resting torso sits ~0.57 m up).
 STAND_CLEARANCE = 0.3
 #: Largest torso pitch (degrees) that still counts as standing stably for ``reward_stand``.
@@ -80,7 +82,12 @@ class CheetahCourseEnv(HalfCheetahEnv):
     slope's top) the whole torso has passed *while not flipped*; ``flipped``: the torso pitch, wrapped to
     (-180, 180] degrees, exceeds ``flip_angle`` (the paper's Fig 8 failure: on its back); ``is_success``:
     every obstacle cleared, past ``finish_x`` when set, and not flipped; ``simulation_unstable``. With a
-    ``layout``, also ``{name}_cleared`` for each box kind (e.g. ``low_cleared``, ``tall_cleared``).
+    ``layout``, also ``{name}_cleared`` for each box kind (e.g. ``low_cleared``, ``tall_cleared``). Where the
+    obstacles are, for termination conditions and meta-controllers: ``next_obstacle_distance`` (m from the
+    front of the head, ``NOSE_OFFSET`` ahead of the torso's centre, to the next uncleared obstacle's near face;
+    negative over it, ``inf`` when none is left) and ``next_obstacle_height`` (its top, 0 when none);
+    ``last_cleared_past`` (m from the torso's rear back to the far end of the last obstacle cleared, ``-inf``
+    before the first) and ``last_cleared_height`` (its top, 0 before the first).
     Reset ``info`` also describes this episode's course (as does :attr:`episode_layout`), every tuple in course
     order (sorted by x): ``obstacle_x`` (near faces, m), ``obstacle_lengths`` (m, a slope's ramp),
     ``obstacle_heights`` (tops, m), ``obstacle_kinds`` (``"box"``/``"slope"``, or a layout's kind names) and
@@ -371,6 +378,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         info["simulation_unstable"] = False
         if course.kind_cleared:
             info.update(course.kind_cleared)
+        self._add_obstacle_info(info, x_position_after)
         terminated = (self._terminate_when_flipped and flipped) or (self._terminate_on_success and success)
         observation = self._get_obs()
         if self.render_mode == "human":
@@ -378,6 +386,20 @@ class CheetahCourseEnv(HalfCheetahEnv):
         # Without max_steps the time limit is the TimeLimit wrapper's job, as in HalfCheetah-v5.
         self._elapsed_steps += 1
         return observation, reward, terminated, self._elapsed_steps >= self._step_limit, info
+
+    def _add_obstacle_info(self, info: dict[str, Any], x_position: float) -> None:
+        """The next and the last cleared obstacle, relative to the torso (see Metrics)."""
+        course, cleared = self._course, self._cleared
+        if cleared < self._n_obstacles:
+            info["next_obstacle_distance"] = course.starts[cleared] - (x_position + NOSE_OFFSET)
+            info["next_obstacle_height"] = course.heights[cleared]
+        else:
+            info["next_obstacle_distance"], info["next_obstacle_height"] = math.inf, 0.0
+        if cleared:
+            info["last_cleared_past"] = x_position - TORSO_HALF_LENGTH - course.ends[cleared - 1]
+            info["last_cleared_height"] = course.heights[cleared - 1]
+        else:
+            info["last_cleared_past"], info["last_cleared_height"] = -math.inf, 0.0
 
     def _standing(self, x_position: float, pitch: float) -> bool:
         top = float(self._profile(x_position))
@@ -398,6 +420,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._reward(0.0, 0.0, False, 0.0, 0, info)
         info.update(obstacles_cleared=self._cleared, flipped=False, is_success=False, simulation_unstable=True)
         info.update(self._course.kind_cleared)
+        self._add_obstacle_info(info, float(self.data.qpos[0]))
         return self._get_obs(), 0.0, True, False, info
 
     def reset_model(self) -> np.ndarray:
@@ -411,7 +434,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         return super().reset_model()
 
     def _get_reset_info(self) -> dict[str, Any]:
-        return {
+        info = {
             "x_position": self.data.qpos[0],
             "obstacles_cleared": 0,
             **self._course.kind_cleared,
@@ -419,3 +442,5 @@ class CheetahCourseEnv(HalfCheetahEnv):
             "is_success": self._is_success(self._is_flipped()),
             **self._course.info(),
         }
+        self._add_obstacle_info(info, float(self.data.qpos[0]))
+        return info

@@ -20,11 +20,9 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_skilltree.common.checks import check_int, check_number
-from sb3_skilltree.envs.course import TORSO_HALF_LENGTH
+from sb3_skilltree.envs.course import NOSE_OFFSET, TORSO_HALF_LENGTH
 from sb3_skilltree.options.skill import Skill
 
-#: From the torso's centre to the front of the cheetah's head (m): the distance to an obstacle is measured from there.
-NOSE_OFFSET = 0.75
 #: How many times a reset may restart because the run-up itself flipped or ended before reaching the obstacle.
 MAX_RUN_UP_TRIES = 20
 
@@ -139,6 +137,7 @@ class RunUp(gym.Wrapper):
             while before_hand_over(float(info["x_position"]), target[0], distance):
                 action, _ = self.skill.predict(obs, deterministic=True)
                 obs, _, terminated, truncated, info = self.env.step(action)
+                self.skill.observe(obs, info)
                 run_up_steps += 1
                 if terminated or truncated:
                     ended = True
