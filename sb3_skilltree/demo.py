@@ -70,7 +70,7 @@ def _predictor(skill: Skill) -> Predict:
 
 def evaluate_tree(tree: Skill, episodes: int, seed: int) -> list[EpisodeStats]:
     """The whole tree as one low-level controller on the raw course (same footing as a flat agent)."""
-    return evaluate(gym.make(COURSE), _predictor(tree), episodes, seed, on_episode_start=tree.reset)
+    return evaluate(gym.make(COURSE), _predictor(tree), episodes, seed, on_episode_start=tree.reset, observe=tree.observe)
 
 
 def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
@@ -90,7 +90,7 @@ def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
         choices.append(next(i for i, child in enumerate(children) if child is active) if active is not None else -1)
 
     tree.reset()
-    episode = rollout(env, _predictor(tree), seed, record_x=True, frame_every=25, on_step=record_choice)
+    episode = rollout(env, _predictor(tree), seed, record_x=True, frame_every=25, on_step=record_choice, observe=tree.observe)
     course = env.unwrapped
     env.close()
     # Show the course itself: frames until the torso is 3 m past the last obstacle (the floor is drawn to 40 m).

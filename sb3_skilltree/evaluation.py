@@ -19,6 +19,8 @@ from sb3_skilltree.common.checks import check_int
 __all__ = ["EpisodeStats", "bootstrap_ci", "evaluate", "format_summary_table", "mean_figures", "rollout", "summarize"]
 
 Predict = Callable[[np.ndarray], np.ndarray]
+#: Shown each step's observation and info after it (``Skill.observe``: a tree's termination conditions read them).
+Observe = Callable[[Any, dict[str, Any]], None]
 
 
 @dataclass
@@ -62,6 +64,7 @@ def rollout(
     on_step: Callable[[dict[str, Any]], None] | None = None,
     section_start: float | None = None,
     section_end: float | None = None,
+    observe: Observe | None = None,
 ) -> EpisodeStats:
     """Run one episode with ``predict`` choosing every low-level action.
 
@@ -73,6 +76,8 @@ def rollout(
     :param on_step: called with each step's info (e.g. to record which skill acted)
     :param section_start: torso x (m) from which rewards also count towards ``section_return`` (e.g. a ramp's foot)
     :param section_end: torso x (m) up to which they count (e.g. the ramp's top; None: no upper end)
+    :param observe: called with each step's observation and info, before the next ``predict`` (a tree's
+        ``Skill.observe``)
     """
     obs, info = env.reset(seed=seed)
     total, length, flipped = 0.0, 0, False
@@ -94,6 +99,8 @@ def rollout(
             frames.append(np.asarray(env.render()))
         if on_step is not None:
             on_step(info)
+        if observe is not None:  # after on_step, which may ask which skill acted
+            observe(obs, info)
         length += 1
         done = terminated or truncated
     return EpisodeStats(
@@ -116,6 +123,7 @@ def evaluate(
     seed: int = 10_000,
     on_episode_start: Callable[[], None] | None = None,
     section: tuple[float, float] | None = None,
+    observe: Observe | None = None,
 ) -> list[EpisodeStats]:
     """``episodes`` rollouts on seeds ``seed, seed + 1, ...`` (the same layouts for every controller).
 
@@ -125,6 +133,7 @@ def evaluate(
     :param seed: first reset seed
     :param on_episode_start: called before each episode (e.g. ``skill.reset`` for a tree)
     :param section: ``(section_start, section_end)`` for :func:`rollout`'s section return
+    :param observe: shown each step's observation and info (see :func:`rollout`)
     :raises TypeError: ``episodes`` is not an integer
     :raises ValueError: ``episodes`` < 1
     """
@@ -134,7 +143,7 @@ def evaluate(
     for i in range(episodes):
         if on_episode_start is not None:
             on_episode_start()
-        stats.append(rollout(env, predict, seed + i, section_start=start, section_end=end))
+        stats.append(rollout(env, predict, seed + i, section_start=start, section_end=end, observe=observe))
     return stats
 
 

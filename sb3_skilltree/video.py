@@ -190,6 +190,7 @@ def record_video(
             action = skill.predict(obs, deterministic=True)[0]
             acting = active_chain(skill)  # after predict: the skills that chose this action
             obs, _, terminated, truncated, info = env.step(action)
+            skill.observe(obs, info)  # a tree's termination conditions
             labels.append(f"{acting}  step {step}" + (f"  x {info['x_position']:.1f} m" if "x_position" in info else ""))
             frames.append(_label(np.asarray(env.render()), labels[-1]))
             if terminated or truncated:

@@ -103,7 +103,15 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="non-empty string"):
         Skill(model, "", 3)
     with pytest.raises(TypeError, match="callable"):
-        Skill(model, "x", 3, termination="stop")  # type: ignore[arg-type]
+        Skill(model, "x", 3, termination=3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"Skill 'x': unknown termination 'stop'; registered: .*after_steps"):
+        Skill(model, "x", 3, termination="stop")
+    with pytest.raises(ValueError, match="Skill 'x': termination 'after_steps' has no parameter 'step'"):
+        Skill(model, "x", 3, termination={"name": "after_steps", "step": 3})
+    with pytest.raises(ValueError, match="after_steps steps must be an integer >= 1, got 0"):
+        Skill(model, "x", 3, termination={"name": "after_steps", "steps": 0})
+    with pytest.raises(ValueError, match="Skill 'x': termination 'obstacle_within' needs parameter 'distance'"):
+        Skill(model, "x", 3, termination="obstacle_within")  # its distance has no default
     with pytest.raises(ValueError, match=r"shape \(2,\).*shape \(3,\)"):
         Skill(model, "x", 3, normalization=dict(mean=np.zeros(2), var=np.ones(2)))
     with pytest.raises(ValueError, match="keys mean, var"):

@@ -246,6 +246,26 @@ def test_hash_ignores_keys_left_at_their_defaults(tmp_path):
     assert plain.node_hash("walk") == explicit.node_hash("walk")
 
 
+def test_termination_is_data_in_the_spec_and_in_the_hash(tmp_path):
+    top = "  top: {algorithm: dqn, children: [walk, jump], course: SkillTree/CheetahBox-v0, steps: 5}\n"
+    base = "root: top\nnodes:" + LEAVES + top
+    plain = load_tree_spec(write(tmp_path, base))
+    text = base.replace("hyperparams: hp.yml}", "hyperparams: hp.yml, termination: {name: obstacle_within, distance: 2}}")
+    tree = load_tree_spec(write(tmp_path, text))
+    assert tree.nodes["walk"].termination == {"name": "obstacle_within", "distance": 2.0, "min_height": 0.0}
+    assert plain.nodes["jump"].termination is None and plain.node_hash("jump") == tree.node_hash("jump")
+    assert plain.node_hash("walk") != tree.node_hash("walk") and plain.node_hash("top") != tree.node_hash("top")
+    shipped = load_tree_spec(write(tmp_path, "root: s\nnodes:\n  s: {pretrained: walk, termination: past_obstacle}\n"))
+    assert shipped.nodes["s"].termination == {"name": "past_obstacle", "distance": 0.0, "min_height": 0.0}
+    for bad, match in (
+        ("termination: landed", "node 'walk'.*: termination: unknown termination 'landed'"),
+        ("termination: {name: after_steps, step: 2}", "node 'walk'.*termination 'after_steps' has no parameter 'step'"),
+        ("termination: {name: after_steps, steps: 0}", "node 'walk'.*after_steps steps must be an integer >= 1"),
+    ):
+        with pytest.raises(TreeSpecError, match=match):
+            load_tree_spec(write(tmp_path, base.replace("hyperparams: hp.yml}", f"hyperparams: hp.yml, {bad}}}")))
+
+
 def test_shipped_specs_are_valid():
     chain = load_tree_spec(ROOT / "trees" / "v0_skills.yml")
     v1 = load_tree_spec(ROOT / "trees" / "steps_v1.yml")

@@ -15,6 +15,7 @@ from sb3_skilltree.__main__ import main
 from sb3_skilltree.checkpoint import read_checkpoint
 from sb3_skilltree.common import paths
 from sb3_skilltree.options import load_skill, read_skill_metadata
+from sb3_skilltree.options.terminations import AfterSteps, ObstacleWithin
 from sb3_skilltree.tree import train as train_module
 from sb3_skilltree.tree.spec import load_tree_spec
 from sb3_skilltree.tree.train import NodeInterrupted, train_tree
@@ -175,8 +176,8 @@ nodes:
   walk: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 80, seed: 1, hyperparams: leaf.yml}
   # No update within its budget (learning_starts > steps): its actor is walk's, unchanged.
   copy: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 30, hyperparams: leaf.yml, init_from: walk,
-         overrides: {learning_starts: 1000}}
-  shipped: {pretrained: jump}
+         overrides: {learning_starts: 1000}, termination: {name: after_steps, steps: 2}}
+  shipped: {pretrained: jump, termination: {name: obstacle_within, distance: 2.0, min_height: 0.1}}
   top: {algorithm: dqn, children: [shipped, copy], course: SkillTree/CheetahSteps-v0, steps: 8, option_steps: 3,
         hyperparams: meta.yml}
 """
@@ -208,6 +209,9 @@ def test_fine_tuning_pretrained_children_evaluation_and_export(tmp_path):
     assert metadata["evaluation"] == nodes["copy"]["evaluation"]
     top = load_skill(export / "top.skill.pt")
     assert [child.name for child in top.children] == ["jump", "copy"]
+    # The spec's termination conditions travel in the files as data
+    assert [child.termination for child in top.children] == [ObstacleWithin(2.0, 0.1), AfterSteps(2)]
+    assert load_skill(export / "copy.skill.pt").termination == AfterSteps(2)
 
 
 def test_fine_tuned_leaf_learns_from_its_source(tmp_path):

@@ -147,16 +147,18 @@ class RunContext:
         """
         if self.options is None:
             actor: BaseAlgorithm | Skill = model
-            reset = None
+            reset, observe = None, None
         else:
             # A Skill freezes what it wraps: give it a copy of the policy, the model keeps training.
             actor = Skill.from_options(copy.deepcopy(model.policy), self.options, "tree", max_steps=1_000_000)
-            reset = actor.reset
+            reset, observe = actor.reset, actor.observe
 
         def predict(obs: np.ndarray) -> np.ndarray:
             return actor.predict(obs, deterministic=True)[0]
 
-        return evaluate(self.eval_env, predict, episodes, EVAL_SEED, on_episode_start=reset, section=self.section)
+        return evaluate(
+            self.eval_env, predict, episodes, EVAL_SEED, on_episode_start=reset, section=self.section, observe=observe
+        )
 
 
 def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_steps: int) -> list[dict[str, Any]]:

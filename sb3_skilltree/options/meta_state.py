@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 #: ``child`` and ``last_child`` of a row with no child running / none run yet.
@@ -9,7 +12,8 @@ NONE = -1
 
 
 class MetaState:
-    """Which child runs in each env, which ran last and for how many steps, as integer arrays indexed by env.
+    """Which child runs in each env, which ran last and for how many steps, as integer arrays indexed by env, and the
+    ``info`` of the running child's first step (for its termination condition).
 
     Rows are added when a batch needs them (a new row starts empty); :meth:`reset` empties rows.
     """
@@ -18,6 +22,7 @@ class MetaState:
         self.child: np.ndarray
         self.last_child: np.ndarray
         self.steps: np.ndarray
+        self.first_info: list[Mapping[str, Any] | None]
         self.reset()
 
     def ensure(self, n_envs: int) -> None:
@@ -27,6 +32,7 @@ class MetaState:
             self.child = np.concatenate([self.child, np.full(extra, NONE, dtype=np.int64)])
             self.last_child = np.concatenate([self.last_child, np.full(extra, NONE, dtype=np.int64)])
             self.steps = np.concatenate([self.steps, np.zeros(extra, dtype=np.int64)])
+            self.first_info.extend([None] * extra)
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Empty ``rows`` (None: forget every row)."""
@@ -34,9 +40,12 @@ class MetaState:
             self.child = np.zeros(0, dtype=np.int64)
             self.last_child = np.zeros(0, dtype=np.int64)
             self.steps = np.zeros(0, dtype=np.int64)
+            self.first_info = []
             return
         self.ensure(int(rows.max(initial=-1)) + 1)
         self.child[rows], self.last_child[rows], self.steps[rows] = NONE, NONE, 0
+        for row in rows.tolist():
+            self.first_info[row] = None
 
     def due(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
         """The ``rows`` that need a new child: none runs, or it used its step budget (``limits`` by child)."""
@@ -50,3 +59,5 @@ class MetaState:
         """Start child ``choices[i]`` in ``rows[i]``."""
         self.child[rows] = self.last_child[rows] = choices
         self.steps[rows] = 0
+        for row in rows.tolist():
+            self.first_info[row] = None

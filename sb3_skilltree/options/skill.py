@@ -19,9 +19,12 @@ from sb3_skilltree.common.algorithms import infer_algorithm
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.options.meta_state import NONE, MetaState
 from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
+from sb3_skilltree.options.terminations import OptionContext, Termination, make_termination
 
-#: A termination predicate: called with the observation and the ``info`` of each low-level step.
+#: A termination predicate in code: called with the observation and the ``info`` of each low-level step.
 TerminationFn = Callable[[Any, dict[str, Any]], bool]
+#: What ``Skill(termination=...)`` takes: a registered condition, its name or mapping, or a predicate in code.
+TerminationSpec = Termination | str | Mapping[str, Any] | TerminationFn
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,16 +111,20 @@ class Skill:
     frozen in place).
 
     A skill with ``children`` is a meta-skill (a trained meta-controller over an ``OptionsWrapper``): when it acts
-    it picks a child with its model, runs that child until the child's termination predicate fires or
+    it picks a child with its model, runs that child until the child's termination condition fires or
     ``min(child.max_steps, option_steps)`` steps pass, then picks again. ``reset()`` clears that state. On a batch
     of observations (a VecEnv's) it keeps that state per env, and ``episode_start`` resets the envs it marks, so
-    SB3's ``evaluate_policy`` works with several envs.
+    SB3's ``evaluate_policy`` works with several envs. Conditions are checked in :meth:`observe`, which whoever
+    runs the skill calls after each low-level step with what the env returned (``OptionsWrapper``, the
+    evaluation, the demo and videos do; with SB3's ``evaluate_policy``, pass ``callback=observe_callback(skill)``).
 
     :param model: A trained SB3 algorithm (DDPG, TD3, SAC, NAF, DQN, ...) or its policy
     :param name: Name of the skill (reported in the OptionsWrapper's ``info["skill"]``)
     :param max_steps: Most low-level steps one invocation of the skill runs for
-    :param termination: Optional predicate ``termination(obs, info) -> bool`` called after each low-level step;
-        True ends the option. It is code, so skill files do not store it (pass it again to ``load_skill``).
+    :param termination: When the skill's option ends early: a registered condition (a
+        :class:`~sb3_skilltree.options.terminations.Termination`, its name, or ``{"name": ..., **parameters}``),
+        which skill files store by name, or a predicate ``termination(obs, info) -> bool`` in code, which they do
+        not (pass it again to ``load_skill``). Checked after each low-level step by whoever runs the skill.
     :param normalization: Observation statistics applied to the model's input (``ObsNormalization`` or a mapping
         with ``mean``, ``var``, ``clip_obs``, ``epsilon``), e.g. from the VecNormalize it was trained under
     :param children: For a meta-skill: the skills (or plain SB3 models) its model chooses among, in action order
@@ -133,7 +140,7 @@ class Skill:
         model: BaseAlgorithm | BasePolicy,
         name: str,
         max_steps: int,
-        termination: TerminationFn | None = None,
+        termination: TerminationSpec | None = None,
         *,
         normalization: ObsNormalization | Mapping[str, Any] | None = None,
         children: Sequence[Skill | BaseAlgorithm | BasePolicy] | None = None,
@@ -152,13 +159,21 @@ class Skill:
             raise TypeError(f"Skill model must be an SB3 algorithm or policy, got {type(model).__name__}")
         if not isinstance(name, str) or not name:
             raise ValueError(f"Skill name must be a non-empty string, got {name!r}")
-        if termination is not None and not callable(termination):
-            raise TypeError(f"termination must be callable (obs, info) -> bool, got {type(termination).__name__}")
+        if isinstance(termination, str | Mapping):
+            try:
+                termination = make_termination(termination)
+            except (TypeError, ValueError) as error:
+                raise type(error)(f"Skill {name!r}: {error}") from None
+        elif termination is not None and not callable(termination):
+            raise TypeError(
+                f"Skill {name!r}: termination must be a registered condition (a Termination, its name or a mapping) "
+                f"or a callable (obs, info) -> bool, got {type(termination).__name__}"
+            )
+        self.termination: Termination | TerminationFn | None = termination
         self.model = model
         self.policy = policy
         self.name = name
         self.max_steps = check_int(f"Skill {name!r} max_steps", max_steps)
-        self.termination = termination
         self.algorithm = algorithm
         self.normalization = as_normalization(normalization)
         self.metadata: dict[str, Any] = dict(metadata or {})
@@ -231,7 +246,7 @@ class Skill:
         vec_normalize: VecNormalize,
         name: str,
         max_steps: int,
-        termination: TerminationFn | None = None,
+        termination: TerminationSpec | None = None,
         **kwargs: Any,
     ) -> Skill:
         """
@@ -241,7 +256,7 @@ class Skill:
         :param vec_normalize: The VecNormalize it was trained under (only its statistics are read)
         :param name: Name of the skill
         :param max_steps: Most low-level steps per invocation
-        :param termination: Optional termination predicate ``(obs, info) -> bool``
+        :param termination: Optional termination condition (see ``Skill``)
         :param kwargs: Other ``Skill`` keyword arguments
         :return: The skill
         """
@@ -256,7 +271,7 @@ class Skill:
         options: gym.Env,
         name: str,
         max_steps: int,
-        termination: TerminationFn | None = None,
+        termination: TerminationSpec | None = None,
         **kwargs: Any,
     ) -> Skill:
         """
@@ -267,7 +282,7 @@ class Skill:
             ``option_steps`` and ``include_last_skill`` are copied
         :param name: Name of the meta-skill
         :param max_steps: Most low-level steps one invocation of the meta-skill runs for
-        :param termination: Optional termination predicate ``(obs, info) -> bool``
+        :param termination: Optional termination condition (see ``Skill``)
         :param kwargs: Other ``Skill`` keyword arguments (e.g. ``normalization``)
         :return: The meta-skill
         """
@@ -383,19 +398,70 @@ class Skill:
         for index in np.unique(choices):
             self.children[index].reset(rows[choices == index])
 
-    def should_terminate(self, observation: Any, info: dict[str, Any]) -> bool:
+    def observe(self, observation: Any, info: Mapping[str, Any] | Sequence[Mapping[str, Any]], row: int | None = None) -> None:
         """
-        Called after each low-level step with its new observation and info. For a meta-skill, this also lets
-        the running child end (a new child is picked at the next ``predict``).
+        What the env returned after a low-level step this skill acted in: every runner calls it, so a meta-skill
+        ends the children whose termination condition fires (a new one is picked at the next ``predict``), at
+        every level of the tree. A leaf has nothing to do.
+
+        :param observation: the observation after the step, or a batch of them (one per env)
+        :param info: the step's ``info``, or the list of a batch's infos
+        :param row: with a single ``info``: the env of a batch it belongs to (default 0)
+        :raises ValueError: a batch whose observations and infos differ in number
+        """
+        if self.children is None:
+            return
+        if isinstance(info, Mapping):
+            self._observe(np.asarray(observation)[None], [info], np.array([0 if row is None else int(row)]))
+            return
+        infos = list(info)
+        observations = np.asarray(observation)
+        if len(observations) != len(infos):
+            raise ValueError(f"Skill {self.name!r}: observe got {len(observations)} observations and {len(infos)} infos")
+        self._observe(observations, infos, np.arange(len(infos)))
+
+    def _observe(self, obs: np.ndarray, infos: list[Mapping[str, Any]], rows: np.ndarray) -> None:
+        """:meth:`observe` for envs ``rows`` (batch entries ``obs``, ``infos``)."""
+        if self.children is None:
+            return
+        self._state.ensure(int(rows.max()) + 1)
+        child = self._state.child[rows]
+        for index in np.unique(child[child != NONE]).tolist():
+            where = np.flatnonzero(child == index)
+            kid = self.children[index]
+            kid._observe(obs[where], [infos[i] for i in where], rows[where])
+            for i in where.tolist():
+                row = int(rows[i])
+                first = self._state.first_info[row]
+                if first is None:
+                    first = self._state.first_info[row] = infos[i]
+                if kid.terminates(obs[i], infos[i], OptionContext(int(self._state.steps[row]), first)):
+                    self._state.child[row] = NONE
+
+    def terminates(self, observation: Any, info: Mapping[str, Any], context: OptionContext) -> bool:
+        """
+        :param observation: the observation after a low-level step of this skill's option
+        :param info: that step's info
+        :param context: the option so far (kept by whoever runs it)
+        :return: whether this skill's termination condition ends the option here
+        """
+        if self.termination is None:
+            return False
+        if isinstance(self.termination, Termination):
+            return bool(self.termination(observation, info, context))
+        return bool(self.termination(observation, dict(info)))
+
+    def should_terminate(self, observation: Any, info: Mapping[str, Any], context: OptionContext | None = None) -> bool:
+        """
+        :meth:`observe` and :meth:`terminates` for a single env (what ``OptionsWrapper`` calls after each step).
 
         :param observation: Observation after the step
         :param info: Info of the step
-        :return: Whether this skill's option ends here (its termination predicate)
+        :param context: the option so far (None: an option whose first step this is)
+        :return: Whether this skill's option ends here
         """
-        if self.children is not None and self.active_child is not None:
-            if self.active_child.should_terminate(observation, info):
-                self._state.child[0] = NONE
-        return self.termination is not None and bool(self.termination(observation, info))
+        self.observe(observation, info)
+        return self.terminates(observation, info, context if context is not None else OptionContext(1, info))
 
     def iter_tree(self) -> list[Skill]:
         """:return: This skill and all its descendants, depth first"""
@@ -407,6 +473,22 @@ class Skill:
     def __repr__(self) -> str:
         kids = f", children={[c.name for c in self.children]}" if self.children else ""
         return f"Skill({self.name!r}, {self.algorithm}, max_steps={self.max_steps}{kids})"
+
+
+def observe_callback(skill: Skill) -> Callable[[dict[str, Any], dict[str, Any]], None]:
+    """
+    A ``callback`` for SB3's ``evaluate_policy`` that shows ``skill`` each env's step (:meth:`Skill.observe`), so a
+    tree's termination conditions hold there too.
+
+    :param skill: the skill being evaluated
+    :return: the callback
+    """
+
+    def callback(local_vars: dict[str, Any], _globals: dict[str, Any]) -> None:
+        row = int(local_vars["i"])
+        skill.observe(local_vars["new_observations"][row], local_vars["infos"][row], row=row)
+
+    return callback
 
 
 def option_limit(skill: Skill, option_steps: int) -> int:

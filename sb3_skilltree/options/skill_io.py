@@ -42,7 +42,8 @@ from sb3_skilltree.options.hub import (
     model_card,
     upload_skill_file,
 )
-from sb3_skilltree.options.skill import ObsNormalization, Skill, TerminationFn
+from sb3_skilltree.options.skill import ObsNormalization, Skill, TerminationSpec
+from sb3_skilltree.options.terminations import Termination, make_termination
 from sb3_skilltree.options.space_json import space_from_json, space_to_json
 
 FORMAT = "sb3-skilltree-skill"
@@ -131,7 +132,7 @@ def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str,
         "observation_space": space_to_json(policy.observation_space),
         "action_space": space_to_json(policy.action_space),
         "normalization": None if skill.normalization is None else skill.normalization.to_dict(),
-        "termination": None if skill.termination is None else _callable_name(skill.termination),
+        "termination": _termination_entry(skill.termination),
         "tensor_prefix": prefix,
         "stored_modules": None if acting is None else list(acting),
         "metadata": skill.metadata,
@@ -141,6 +142,15 @@ def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str,
         node["include_last_skill"] = skill.include_last_skill
         node["children"] = [_node(child, f"{prefix}children.{i}.", tensors) for i, child in enumerate(skill.children)]
     return node
+
+
+def _termination_entry(termination: Any) -> dict[str, Any] | str | None:
+    """A registered condition as its data; a predicate in code as its name only (it is not stored)."""
+    if termination is None:
+        return None
+    if isinstance(termination, Termination):
+        return termination.to_dict()
+    return _callable_name(termination)
 
 
 def _callable_name(fn: Any) -> str:
@@ -301,7 +311,7 @@ def read_low_level_steps(path: str | Path) -> int:
 def _build(
     node: Mapping[str, Any],
     tensors: Mapping[str, th.Tensor],
-    terminations: Mapping[str, TerminationFn],
+    terminations: Mapping[str, TerminationSpec],
     device: th.device | str,
 ) -> Skill:
     algorithm = node["algorithm"]
@@ -325,10 +335,16 @@ def _build(
         raise ValueError(f"Skill {node['name']!r}: weights do not fit its policy (missing {missing}, unexpected {unexpected})")
     policy.to(device)
     name = node["name"]
-    termination = terminations.get(name)
-    if termination is None and node.get("termination") is not None:
+    stored = node.get("termination")
+    termination: Any = terminations.get(name)
+    if termination is None and isinstance(stored, Mapping):  # a registered condition, stored as data
+        try:
+            termination = make_termination(stored)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"Skill {name!r}: its stored termination {stored!r} cannot be restored: {error}") from None
+    elif termination is None and stored is not None:
         warnings.warn(
-            f"Skill {name!r} was saved with termination predicate {node['termination']!r}; predicates are code and "
+            f"Skill {name!r} was saved with termination predicate {stored!r}; predicates are code and "
             f"are not stored: pass load_skill(..., terminations={{{name!r}: fn}})",
             stacklevel=3,
         )
@@ -350,9 +366,14 @@ def _build(
     )
 
 
+def _names(node: Mapping[str, Any]) -> list[str]:
+    """The skill names of a stored tree, depth first."""
+    return [str(node.get("name"))] + [name for child in node.get("children", ()) for name in _names(child)]
+
+
 def load_skill(
     path: str | Path,
-    terminations: Mapping[str, TerminationFn] | None = None,
+    terminations: Mapping[str, TerminationSpec] | None = None,
     device: th.device | str = "cpu",
 ) -> Skill:
     """
@@ -362,11 +383,14 @@ def load_skill(
 
     :param path: Skill file, or a Hub reference ``hf://<namespace>/<repo>[/<file>.skill.pt][@<revision>]``
         (downloaded into the Hub cache first; the ``hub`` extra)
-    :param terminations: Termination predicates to re-attach, by skill name (anywhere in the tree)
+    :param terminations: Termination conditions to attach, by skill name (anywhere in the tree), over the ones the
+        file stores: registered conditions (or their names or mappings) or predicates in code, which files do not
+        store
     :param device: Device for the rebuilt policies
     :return: The skill, acting like the one saved
     :raises ValueError: for a file that is not a skill file, has another format version, is truncated,
-        was modified or holds a pickle payload
+        was modified or holds a pickle payload; for ``terminations`` naming no skill of the file, or an unknown
+        condition name or parameter (in the file or in ``terminations``)
     :raises FileNotFoundError: no such file, or no such Hub repository, revision or file
     """
     payload, path = _payload(path)
@@ -375,6 +399,9 @@ def load_skill(
     except (ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{path} has unreadable skill metadata: {err}") from err
     tensors: dict[str, th.Tensor] = payload["tensors"]
+    unknown = sorted(set(terminations or {}) - set(_names(tree)))
+    if unknown:
+        raise ValueError(f"load_skill terminations name {unknown[0]!r}, no skill of {path}; its skills: {_names(tree)}")
     try:
         return _build(tree, tensors, dict(terminations or {}), device)
     except KeyError as err:

@@ -14,13 +14,14 @@ from stable_baselines3.common.policies import BasePolicy
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
 from sb3_skilltree.options.skill import Skill, as_skill, option_limit
+from sb3_skilltree.options.terminations import OptionContext
 
 
 class OptionsWrapper(gym.Wrapper):
     """
     Turn an environment with a ``Box`` action space into a semi-MDP whose actions are skills.
 
-    Action ``i`` runs ``skills[i]`` from the current observation until its termination predicate fires,
+    Action ``i`` runs ``skills[i]`` from the current observation until its termination condition fires,
     ``min(skills[i].max_steps, option_steps)`` low-level steps pass, or the episode ends. The meta-step returns
 
     - the discounted sum of the low-level rewards ``sum_k gamma^k r_k``,
@@ -165,10 +166,11 @@ class OptionsWrapper(gym.Wrapper):
         skill = self._skills[index]
         skill.reset()
         # Local names: this loop runs once per low-level step.
-        predict, should_terminate, env_step = skill.predict, skill.should_terminate, self.env.step
+        predict, observe, terminates, env_step = skill.predict, skill.observe, skill.terminates, self.env.step
         limit, gamma = self._limits[index], self._gamma
         obs = self._last_obs
         total, raw_total, discount, n_steps = 0.0, 0.0, 1.0, 0
+        first_info = None
         while True:
             low_action, _ = predict(obs)
             obs, reward, terminated, truncated, info = env_step(low_action)
@@ -177,7 +179,11 @@ class OptionsWrapper(gym.Wrapper):
             raw_total += reward
             discount *= gamma
             n_steps += 1
-            if terminated or truncated or n_steps >= limit or should_terminate(obs, info):
+            if terminated or truncated or n_steps >= limit:
+                break
+            observe(obs, info)  # a meta-skill ends its own children's options
+            first_info = info if first_info is None else first_info
+            if skill.termination is not None and terminates(obs, info, OptionContext(n_steps, first_info)):
                 break
         self._last_obs = obs
         self._last_skill = index

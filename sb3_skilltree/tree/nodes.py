@@ -33,6 +33,8 @@ class NodeSpec:
     :param children: child node names (meta-controllers only)
     :param option_steps: low-level steps per meta-step (meta-controllers only)
     :param include_last_skill: append a one-hot of the last skill to the meta-controller's observation
+    :param termination: the registered condition that ends this node's option early when a parent runs it, as data
+        (``{"name": ..., **parameters}``; ``None``: only ``max_steps`` and the parent's ``option_steps`` end it)
     """
 
     name: str
@@ -51,6 +53,7 @@ class NodeSpec:
     children: tuple[str, ...] = ()
     option_steps: int = 10
     include_last_skill: bool = False
+    termination: dict[str, Any] | None = None
 
     @property
     def is_leaf(self) -> bool:
@@ -104,13 +107,13 @@ class TreeSpec:
         """sha256 of the node's spec, its hyperparameter (or skill) file's content and its dependencies' hashes.
 
         A node whose hash matches an earlier run is reused instead of retrained. Keys left at their defaults that
-        older specs did not have (``overrides``, ``init_from``, ``pretrained``) are not hashed, so their nodes keep
-        their hashes.
+        older specs did not have (``overrides``, ``init_from``, ``pretrained``, ``termination``, ...) are not hashed,
+        so their nodes keep their hashes.
         """
         node = self.nodes[name]
         content = asdict(node)
         content.pop("name")
-        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up"):
+        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up", "termination"):
             if not content[key]:
                 content.pop(key)
         for key in ("hyperparams", "pretrained"):

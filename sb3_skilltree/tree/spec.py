@@ -25,11 +25,14 @@ Keys of a trained node:
   training episode of this leaf starts where a hand-over would, after the node ``skill`` ran up to the next obstacle at
   least ``min_height`` tall (:class:`~sb3_skilltree.options.run_up.RunUp`);
 - ``max_steps``: low-level steps this node runs when a parent picks it;
+- ``termination``: what ends this node's option earlier when a parent runs it, a registered condition by name with
+  its parameters (``{name: obstacle_within, distance: 3.5, min_height: 0.4}``,
+  :mod:`sb3_skilltree.options.terminations`); stored in the node's skill file;
 - ``children``, ``option_steps``, ``include_last_skill``: a meta-controller's skills, the low-level steps per meta-step
   and whether a one-hot of the last skill is appended to its observation.
 
 A ``pretrained`` node (``walk: {pretrained: walk}``) loads ``sb3_skilltree/pretrained/walk.skill.pt`` (or a path
-relative to the spec); it takes only ``max_steps`` and ``description`` besides.
+relative to the spec); it takes only ``max_steps``, ``termination`` and ``description`` besides.
 
 ``root`` names the node to train (its subtree); ``roots`` lists several. The file is read with ``yaml.safe_load``
 (anchors and merge keys work). An unknown key, a missing child, a cycle, an unknown algorithm or course, an override
@@ -55,6 +58,7 @@ from sb3_skilltree.hyperparams import HyperparameterError, constructor_arguments
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.options.run_up import RunUpConfig
 from sb3_skilltree.options.skill_io import space_from_json
+from sb3_skilltree.options.terminations import make_termination
 from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.nodes import NodeSpec, TreeSpec, TreeSpecError, dependencies
 
@@ -72,7 +76,7 @@ __all__ = [
 LEAF_ALGORITHMS = ("ddpg", "td3", "sac", "naf")
 META_ALGORITHMS = ("dqn",)
 TOP_KEYS = frozenset({"name", "root", "roots", "nodes", "description"})
-COMMON_KEYS = frozenset({"max_steps", "description"})
+COMMON_KEYS = frozenset({"max_steps", "description", "termination"})
 TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams", "overrides", "steps", "seed"}
 LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
 META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill"}
@@ -129,6 +133,16 @@ def _start_from(where: str, raw: Any) -> tuple[str | None, dict[str, Any]]:
     return raw["skill"], config.to_dict()
 
 
+def _termination(where: str, raw: Any) -> dict[str, Any] | None:
+    """The node's termination condition, checked, as data."""
+    if raw is None:
+        return None
+    try:
+        return make_termination(raw).to_dict()
+    except (TypeError, ValueError) as error:
+        raise TreeSpecError(f"{where}: termination: {error}") from None
+
+
 def _pretrained_node(where: str, name: str, raw: Mapping[str, Any], base_dir: Path) -> NodeSpec:
     path = _file(where, "pretrained", raw["pretrained"], base_dir, pretrained_skill)
     try:
@@ -145,6 +159,7 @@ def _pretrained_node(where: str, name: str, raw: Mapping[str, Any], base_dir: Pa
         env_kwargs=dict(metadata.get("env_kwargs", {})),
         pretrained=path,
         max_steps=_int(where, "max_steps", raw.get("max_steps", skill.get("max_steps", 10)), 1),
+        termination=_termination(where, raw.get("termination")),
     )
 
 
@@ -214,6 +229,7 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
         children=tuple(children),
         option_steps=_int(where, "option_steps", raw.get("option_steps", 10), 1),
         include_last_skill=include_last_skill,
+        termination=_termination(where, raw.get("termination")),
     )
 
 

@@ -32,7 +32,7 @@ from sb3_skilltree.callbacks import CourseMetricsCallback, check_tensorboard_log
 from sb3_skilltree.checkpoint import TrainingInterrupted, learn_resumable, read_checkpoint
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate, mean_figures
-from sb3_skilltree.options import Skill, load_skill, save_skill
+from sb3_skilltree.options import Skill, load_skill, make_termination, save_skill
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
@@ -170,9 +170,9 @@ def train_node(
 
     model = _learn(make_model, node, counter, progress_bar, checkpoint_dir, checkpoint_freq)
     if node.is_leaf:
-        skill = Skill(model, node.name, node.max_steps)
+        skill = Skill(model, node.name, node.max_steps, node.termination)
     else:
-        skill = Skill.from_options(model, env, node.name, node.max_steps)  # type: ignore[arg-type]
+        skill = Skill.from_options(model, env, node.name, node.max_steps, node.termination)  # type: ignore[arg-type]
     return TrainedNode(skill, model, counter.steps)
 
 
@@ -209,7 +209,7 @@ def evaluate_skill(skill: Skill, node: NodeSpec, episodes: int, run_up_skill: Sk
     def predict(obs: np.ndarray) -> np.ndarray:
         return skill.predict(obs, deterministic=True)[0]
 
-    stats = evaluate(env, predict, episodes, EVAL_SEED, on_episode_start=skill.reset)
+    stats = evaluate(env, predict, episodes, EVAL_SEED, on_episode_start=skill.reset, observe=skill.observe)
     env.close()
     return {"episodes": episodes, "seed": EVAL_SEED, **mean_figures(stats)}
 
@@ -321,7 +321,10 @@ class _TreeRun:
         """Load, reuse or train one node."""
         if node.is_pretrained:
             self.log(f"[{node.name}] pretrained skill {node.pretrained}")
-            self.skills[node.name] = load_skill(node.pretrained)  # type: ignore[arg-type]
+            skill = load_skill(node.pretrained)  # type: ignore[arg-type]
+            if node.termination is not None:  # the spec's condition, over the one the file stores
+                skill.termination = make_termination(node.termination)
+            self.skills[node.name] = skill
         elif self.reusable(node):
             path = self.files(node)[1]
             self.log(f"[{node.name}] reusing {path.name} (spec hash matches)")
