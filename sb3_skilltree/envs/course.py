@@ -269,6 +269,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._sliding_layout = None if self._layout is None else SlidingLayout(self._layout, self.model, self._profile)
         self._drawn_heights = DrawnHeights(self._obstacles if self._layout is None else (), self.model, self._profile)
         self._cleared = 0
+        # (cleared, next near face - NOSE_OFFSET, its height, last far end + TORSO_HALF_LENGTH, its height)
+        self._located: tuple[int, float, float, float, float] = (-1, 0.0, 0.0, 0.0, 0.0)
         self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -389,17 +391,26 @@ class CheetahCourseEnv(HalfCheetahEnv):
 
     def _add_obstacle_info(self, info: dict[str, Any], x_position: float) -> None:
         """The next and the last cleared obstacle, relative to the torso (see Metrics)."""
-        course, cleared = self._course, self._cleared
-        if cleared < self._n_obstacles:
-            info["next_obstacle_distance"] = course.starts[cleared] - (x_position + NOSE_OFFSET)
-            info["next_obstacle_height"] = course.heights[cleared]
-        else:
-            info["next_obstacle_distance"], info["next_obstacle_height"] = math.inf, 0.0
-        if cleared:
-            info["last_cleared_past"] = x_position - TORSO_HALF_LENGTH - course.ends[cleared - 1]
-            info["last_cleared_height"] = course.heights[cleared - 1]
-        else:
-            info["last_cleared_past"], info["last_cleared_height"] = -math.inf, 0.0
+        cleared = self._cleared
+        if self._located[0] != cleared:  # recomputed only when an obstacle is cleared (or at reset)
+            course = self._course
+            near, next_height = (
+                (float(course.starts[cleared]) - NOSE_OFFSET, float(course.heights[cleared]))
+                if cleared < self._n_obstacles
+                else (math.inf, 0.0)
+            )
+            far, last_height = (
+                (float(course.ends[cleared - 1]) + TORSO_HALF_LENGTH, float(course.heights[cleared - 1]))
+                if cleared
+                else (math.inf, 0.0)
+            )
+            self._located = (cleared, near, next_height, far, last_height)
+        _, near, next_height, far, last_height = self._located
+        x = float(x_position)
+        info["next_obstacle_distance"] = near - x
+        info["next_obstacle_height"] = next_height
+        info["last_cleared_past"] = x - far
+        info["last_cleared_height"] = last_height
 
     def _standing(self, x_position: float, pitch: float) -> bool:
         top = float(self._profile(x_position))
@@ -430,6 +441,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
             assert self._sliding_layout is not None
             self._course = self._sliding_layout.place(self._layout.draw(self.np_random))
         self._cleared = 0
+        self._located = (-1, 0.0, 0.0, 0.0, 0.0)
         self._elapsed_steps = 0
         return super().reset_model()
 
