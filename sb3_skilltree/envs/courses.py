@@ -166,7 +166,8 @@ def cheetah_steps_v1(
     about 1 % of the 0.50--0.65 m tall boxes, 0.8 m long (at 0.5 m long a walker scrambled over 37 % of them). The
     6--10 m run-in and the short gaps leave flat ground where the walker's speed counts: the jumper alone
     finishes in a median of ~205 steps, the walker handing over to it before each tall box in ~170, so the
-    180-step limit makes choosing the skill worth it (with the first box 3 m out, choosing was worth ~0.1 less).
+    180-step limit makes choosing the skill worth it: handing over to the jumper before each tall box adds 0.42 to
+    the jumper's success alone (0.24 with the first box 3 m out and 160 steps).
 
     Reset ``info`` (and :attr:`CheetahCourseEnv.episode_layout`) gives the episode's layout in course order:
     ``obstacle_x``, ``obstacle_lengths``, ``obstacle_heights``, ``obstacle_kinds`` (``"low"``/``"tall"``) and
