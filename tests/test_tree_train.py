@@ -177,7 +177,7 @@ nodes:
   # No update within its budget (learning_starts > steps): its actor is walk's, unchanged.
   copy: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 30, hyperparams: leaf.yml, init_from: walk,
          overrides: {learning_starts: 1000}, termination: {name: after_steps, steps: 2}}
-  shipped: {pretrained: jump, termination: {name: obstacle_within, distance: 2.0, min_height: 0.1}}
+  shipped: {pretrained: jump, max_steps: 5, termination: {name: obstacle_within, distance: 2.0, min_height: 0.1}}
   top: {algorithm: dqn, children: [shipped, copy], course: SkillTree/CheetahSteps-v0, steps: 8, option_steps: 3,
         hyperparams: meta.yml}
 """
@@ -211,6 +211,7 @@ def test_fine_tuning_pretrained_children_evaluation_and_export(tmp_path):
     assert [child.name for child in top.children] == ["jump", "copy"]
     # The spec's termination conditions travel in the files as data
     assert [child.termination for child in top.children] == [ObstacleWithin(2.0, 0.1), AfterSteps(2)]
+    assert top.children[0].max_steps == 5  # a pretrained node's max_steps is the spec's, not the file's (10)
     assert load_skill(export / "copy.skill.pt").termination == AfterSteps(2)
 
 

@@ -322,6 +322,7 @@ class _TreeRun:
         if node.is_pretrained:
             self.log(f"[{node.name}] pretrained skill {node.pretrained}")
             skill = load_skill(node.pretrained)  # type: ignore[arg-type]
+            skill.max_steps = node.max_steps  # the spec's (the file's when the spec leaves it out)
             if node.termination is not None:  # the spec's condition, over the one the file stores
                 skill.termination = make_termination(node.termination)
             self.skills[node.name] = skill
