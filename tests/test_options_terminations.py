@@ -101,13 +101,17 @@ def _info(next_distance=math.inf, next_height=0.0, past=-math.inf, last_height=0
     }
 
 
-def test_obstacle_within():
+def test_obstacle_within_looks_past_low_boxes():
     within = ObstacleWithin(3.5, min_height=0.4)
-    context = OptionContext(1, _info())
-    assert within(None, _info(3.4, 0.5), context) and within(None, _info(-0.2, 0.5), context)  # over it counts too
-    assert not within(None, _info(3.6, 0.5), context) and not within(None, _info(1.0, 0.2), context)
-    assert not within(None, _info(), context)  # nothing left
-    with pytest.raises(ValueError, match=r"reads info\['next_obstacle_distance'\], which this env's step info lacks"):
+    context = OptionContext(1, {})
+    ahead = ((10.0, 0.1), (13.0, 0.6))  # a low box, then a tall one
+    assert not within(None, {"x_position": 8.0, "obstacles_ahead": ahead}, context)  # the head 4.25 m before the tall one
+    assert within(None, {"x_position": 8.8, "obstacles_ahead": ahead}, context)  # 3.45 m: the low box does not hide it
+    assert within(None, {"x_position": 13.5, "obstacles_ahead": ahead[1:]}, context)  # over it
+    assert ObstacleWithin(3.5)(None, {"x_position": 6.0, "obstacles_ahead": ahead}, context)  # any height: the low box
+    assert not within(None, {"x_position": 8.8, "obstacles_ahead": ahead[:1]}, context)  # no tall one left
+    assert not within(None, {"x_position": 8.8, "obstacles_ahead": ()}, context)
+    with pytest.raises(ValueError, match=r"reads info\['obstacles_ahead'\], which this env's step info lacks"):
         within(None, {"x_position": 1.0}, context)
 
 
@@ -143,6 +147,8 @@ def test_course_info_locates_the_obstacles():
     assert step["last_cleared_past"] == pytest.approx(step["x_position"] - 0.5 - starts[1] - lengths[1])
     assert step["next_obstacle_distance"] == pytest.approx(starts[2] - step["x_position"] - 0.75)
     assert step["next_obstacle_height"] == heights[2]
+    assert step["obstacles_ahead"] == tuple(zip(starts[2:].tolist(), heights[2:], strict=True))
+    assert info["obstacles_ahead"] == tuple(zip(starts.tolist(), heights, strict=True))
 
 
 # --- skills and their files ----------------------------------------------------------------------------------------

@@ -87,7 +87,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
     front of the head, ``NOSE_OFFSET`` ahead of the torso's centre, to the next uncleared obstacle's near face;
     negative over it, ``inf`` when none is left) and ``next_obstacle_height`` (its top, 0 when none);
     ``last_cleared_past`` (m from the torso's rear back to the far end of the last obstacle cleared, ``-inf``
-    before the first) and ``last_cleared_height`` (its top, 0 before the first).
+    before the first) and ``last_cleared_height`` (its top, 0 before the first); ``obstacles_ahead``, the
+    ``(near face x, top)`` of every uncleared obstacle in course order (m, absolute).
     Reset ``info`` also describes this episode's course (as does :attr:`episode_layout`), every tuple in course
     order (sorted by x): ``obstacle_x`` (near faces, m), ``obstacle_lengths`` (m, a slope's ramp),
     ``obstacle_heights`` (tops, m), ``obstacle_kinds`` (``"box"``/``"slope"``, or a layout's kind names) and
@@ -269,8 +270,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._sliding_layout = None if self._layout is None else SlidingLayout(self._layout, self.model, self._profile)
         self._drawn_heights = DrawnHeights(self._obstacles if self._layout is None else (), self.model, self._profile)
         self._cleared = 0
-        # (cleared, next near face - NOSE_OFFSET, its height, last far end + TORSO_HALF_LENGTH, its height)
-        self._located: tuple[int, float, float, float, float] = (-1, 0.0, 0.0, 0.0, 0.0)
+        # (cleared, next near face - NOSE_OFFSET, its height, last far end + TORSO_HALF_LENGTH, its height, ahead)
+        self._located: tuple[int, float, float, float, float, tuple[tuple[float, float], ...]] = (-1, 0.0, 0.0, 0.0, 0.0, ())
         self._elapsed_steps = 0
         # A view of MuJoCo's counters of bad-state warnings (cleared by mj_resetData at every reset).
         bad_first, bad_last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -404,13 +405,16 @@ class CheetahCourseEnv(HalfCheetahEnv):
                 if cleared
                 else (math.inf, 0.0)
             )
-            self._located = (cleared, near, next_height, far, last_height)
-        _, near, next_height, far, last_height = self._located
+            starts, heights = course.starts[cleared:], course.heights[cleared:]
+            ahead = tuple((float(start), float(height)) for start, height in zip(starts, heights, strict=True))
+            self._located = (cleared, near, next_height, far, last_height, ahead)
+        _, near, next_height, far, last_height, ahead = self._located
         x = float(x_position)
         info["next_obstacle_distance"] = near - x
         info["next_obstacle_height"] = next_height
         info["last_cleared_past"] = x - far
         info["last_cleared_height"] = last_height
+        info["obstacles_ahead"] = ahead
 
     def _standing(self, x_position: float, pitch: float) -> bool:
         top = float(self._profile(x_position))
@@ -441,7 +445,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
             assert self._sliding_layout is not None
             self._course = self._sliding_layout.place(self._layout.draw(self.np_random))
         self._cleared = 0
-        self._located = (-1, 0.0, 0.0, 0.0, 0.0)
+        self._located = (-1, 0.0, 0.0, 0.0, 0.0, ())
         self._elapsed_steps = 0
         return super().reset_model()
 

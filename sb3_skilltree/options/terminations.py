@@ -9,8 +9,9 @@ runner calls after each step), so a condition that needs more than the observati
 Built in (the courses' step ``info`` has the keys they read):
 
 - ``after_steps(steps)``: the option has run ``steps`` low-level steps;
-- ``obstacle_within(distance, min_height=0.0)``: the next obstacle at least ``min_height`` m tall is at most
-  ``distance`` m ahead of the torso's front (``info["next_obstacle_distance"]``, ``info["next_obstacle_height"]``);
+- ``obstacle_within(distance, min_height=0.0)``: the next uncleared obstacle at least ``min_height`` m tall is at
+  most ``distance`` m ahead of the front of the head (``info["obstacles_ahead"]``, ``info["x_position"]``; so a low
+  box on the way does not hide a tall one behind it);
 - ``past_obstacle(distance=0.0, min_height=0.0)``: the torso's rear is at least ``distance`` m past the far end of an
   obstacle at least ``min_height`` m tall that it had not passed by that much when the option started
   (``info["last_cleared_past"]``, ``info["last_cleared_height"]``, ``info["obstacles_cleared"]``).
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from sb3_skilltree.common.checks import check_int, check_number
+from sb3_skilltree.envs.course import NOSE_OFFSET
 
 
 @dataclass(frozen=True)
@@ -143,7 +145,8 @@ class AfterSteps(Termination):
 @register_termination
 @dataclass(frozen=True)
 class ObstacleWithin(Termination):
-    """The next obstacle at least ``min_height`` m tall is at most ``distance`` m ahead of the torso's front.
+    """The next uncleared obstacle at least ``min_height`` m tall is at most ``distance`` m ahead of the front of the head
+    (``NOSE_OFFSET`` ahead of the torso's centre; over the obstacle the distance is negative, so it holds there too).
 
     :param distance: metres, >= 0
     :param min_height: metres, >= 0 (0: any obstacle)
@@ -158,8 +161,13 @@ class ObstacleWithin(Termination):
         object.__setattr__(self, "min_height", check_number("obstacle_within min_height", self.min_height, 0.0))
 
     def __call__(self, observation: Any, info: Mapping[str, Any], context: OptionContext) -> bool:
-        distance = self._read(info, "next_obstacle_distance")
-        return distance <= self.distance and self._read(info, "next_obstacle_height") >= self.min_height
+        if "obstacles_ahead" not in info:
+            self._read(info, "obstacles_ahead")  # raises, naming the key
+        nose = self._read(info, "x_position") + NOSE_OFFSET
+        for near_face, height in info["obstacles_ahead"]:
+            if height >= self.min_height:
+                return near_face - nose <= self.distance
+        return False
 
 
 @register_termination
