@@ -196,6 +196,20 @@ def test_reward_modes():
     _, reward, _, _, info = env.step(ZERO)
     assert reward == 7.0 and info["reward_clear"] == 7.0
     assert env.step(ZERO)[1] == 0.0
+    # task: forward progress, clear_reward per obstacle, finish_bonus once on finishing (no control cost)
+    env = gym.make("SkillTree/CheetahBox-v0", reward_mode="task", clear_reward=7.0, finish_bonus=3.0).unwrapped
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(action)
+    assert reward == info["reward_forward"] and info["reward_finish"] == 0.0
+    place(env, env.obstacles[0].end + 1.0)
+    _, reward, _, _, info = env.step(ZERO)  # no finish line: clearing the box is the finish
+    assert info["is_success"] and (info["reward_clear"], info["reward_finish"]) == (7.0, 3.0)
+    assert reward == pytest.approx(info["reward_forward"] + 10.0)
+    _, reward, _, _, info = env.step(ZERO)
+    assert info["is_success"] and info["reward_finish"] == 0.0 and reward == info["reward_forward"]  # once only
+    env.reset(seed=1)
+    place(env, env.obstacles[0].end + 1.0)
+    assert env.step(ZERO)[4]["reward_finish"] == 3.0  # again in the next episode
     # box_bonus: standing on the box pays stand_bonus on top of the dense reward
     env = gym.make(
         "SkillTree/CheetahBox-v0", reward_mode="box_bonus", stand_bonus=9.0, box_height=0.3, box_length=3.0

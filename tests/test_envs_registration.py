@@ -57,6 +57,7 @@ def test_info_metrics_every_step(env_id):
         "reward_stand",
         "reward_jump",
         "reward_clear",
+        "reward_finish",
         "reward_flip",
         "obstacles_cleared",
         "flipped",

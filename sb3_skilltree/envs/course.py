@@ -71,10 +71,12 @@ class CheetahCourseEnv(HalfCheetahEnv):
     ``"dense"`` (HalfCheetah-v5's ``forward - ctrl``, the default), ``"box_bonus"`` (+ ``stand_bonus`` per
     step standing stably on an obstacle: torso above its top by ``STAND_CLEARANCE``, pitch under
     ``STAND_MAX_PITCH``), ``"jump"`` (+ ``jump_reward_weight * max(v_z, 0)`` within ``jump_zone`` m before the
-    next uncleared obstacle and over it), ``"no_torque"`` (forward reward only) and ``"sparse"``
-    (``clear_reward`` per obstacle cleared, nothing else). In every mode, ``flip_penalty`` (default 0) is
-    subtracted on each flipped step. ``info`` holds every component
-    (``reward_forward``, ``reward_ctrl``, ``reward_stand``, ``reward_jump``, ``reward_clear``, ``reward_flip``).
+    next uncleared obstacle and over it), ``"no_torque"`` (forward reward only), ``"sparse"``
+    (``clear_reward`` per obstacle cleared, nothing else) and, not the paper's, ``"task"`` (forward reward,
+    ``clear_reward`` per obstacle and ``finish_bonus`` once on finishing: the course's task, for a meta-controller
+    choosing skills). In every mode, ``flip_penalty`` (default 0) is subtracted on each flipped step. ``info``
+    holds every component (``reward_forward``, ``reward_ctrl``, ``reward_stand``, ``reward_jump``,
+    ``reward_clear``, ``reward_finish``, ``reward_flip``).
 
     ## Metrics (in ``info`` at every step)
 
@@ -120,7 +122,8 @@ class CheetahCourseEnv(HalfCheetahEnv):
     :param stand_bonus: ``reward_stand`` per step (``"box_bonus"``), >= 0
     :param jump_reward_weight: weight of ``reward_jump`` (``"jump"``), >= 0
     :param jump_zone: distance (m) before the next obstacle where upward motion is rewarded, >= 0
-    :param clear_reward: ``reward_clear`` per obstacle (``"sparse"``), >= 0
+    :param clear_reward: ``reward_clear`` per obstacle (``"sparse"``, ``"task"``), >= 0
+    :param finish_bonus: ``reward_finish`` on the step the course is first finished (``"task"``), >= 0
     :param flip_penalty: subtracted from the reward on each flipped step (any mode), >= 0
     :param on_unstable: ``"terminate"`` or ``"raise"`` when MuJoCo reports an unstable simulation
     :param xml_file: the cheetah's MJCF (absolute path, or a name in Gymnasium's asset folder); obstacles are added to it
@@ -157,6 +160,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         jump_reward_weight: float = 2.0,
         jump_zone: float = 1.5,
         clear_reward: float = 100.0,
+        finish_bonus: float = 100.0,
         flip_penalty: float = 0.0,
         on_unstable: str = "terminate",
         xml_file: str = "half_cheetah.xml",
@@ -187,11 +191,14 @@ class CheetahCourseEnv(HalfCheetahEnv):
             jump_reward_weight=jump_reward_weight,
             jump_zone=jump_zone,
             clear_reward=clear_reward,
+            finish_bonus=finish_bonus,
             flip_penalty=flip_penalty,
             ctrl_cost_weight=ctrl_cost_weight,
             reset_noise_scale=reset_noise_scale,
         )
-        self._reward = CourseReward(reward_mode, RewardWeights(stand_bonus, jump_reward_weight, clear_reward, flip_penalty))
+        self._reward = CourseReward(
+            reward_mode, RewardWeights(stand_bonus, jump_reward_weight, clear_reward, flip_penalty, finish_bonus)
+        )
         self._reward_mode = reward_mode
         self._terminate_when_flipped = bool(terminate_when_flipped)
         self._terminate_on_success = bool(terminate_on_success)
@@ -228,6 +235,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
             jump_reward_weight,
             jump_zone,
             clear_reward,
+            finish_bonus,
             flip_penalty,
             on_unstable,
             xml_file,
@@ -270,6 +278,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
         self._sliding_layout = None if self._layout is None else SlidingLayout(self._layout, self.model, self._profile)
         self._drawn_heights = DrawnHeights(self._obstacles if self._layout is None else (), self.model, self._profile)
         self._cleared = 0
+        self._finished = False
         # (cleared, next near face - NOSE_OFFSET, its height, last far end + TORSO_HALF_LENGTH, its height, ahead)
         self._located: tuple[int, float, float, float, float, tuple[tuple[float, float], ...]] = (-1, 0.0, 0.0, 0.0, 0.0, ())
         self._elapsed_steps = 0
@@ -371,10 +380,18 @@ class CheetahCourseEnv(HalfCheetahEnv):
             if x_position_after >= course.starts[self._cleared] - self._jump_zone:
                 upward_velocity = float(data.qvel[1])
         info: dict[str, Any] = {"x_position": x_position_after, "x_velocity": x_velocity}
-        reward = self._reward(
-            self._forward_reward_weight * x_velocity, ctrl_cost, standing, upward_velocity, newly_cleared, info, flipped
-        )
         success = self._is_success(flipped)
+        finished, self._finished = success and not self._finished, self._finished or success
+        reward = self._reward(
+            self._forward_reward_weight * x_velocity,
+            ctrl_cost,
+            standing,
+            upward_velocity,
+            newly_cleared,
+            info,
+            flipped,
+            finished,
+        )
         info["obstacles_cleared"] = self._cleared
         info["flipped"] = flipped
         info["is_success"] = success
@@ -445,6 +462,7 @@ class CheetahCourseEnv(HalfCheetahEnv):
             assert self._sliding_layout is not None
             self._course = self._sliding_layout.place(self._layout.draw(self.np_random))
         self._cleared = 0
+        self._finished = False
         self._located = (-1, 0.0, 0.0, 0.0, 0.0, ())
         self._elapsed_steps = 0
         return super().reset_model()
