@@ -18,8 +18,7 @@ The modes:
 ``"jump"``       dense + ``reward_jump`` (paper variant 2: reward upward motion near the obstacle)
 ``"no_torque"``  ``reward_forward`` alone (paper variant 3: the joint-torque penalty removed)
 ``"sparse"``     ``reward_clear`` alone (paper variant 4: reward only for clearing obstacles)
-``"task"``       ``reward_forward + reward_clear + reward_finish``: the course's task itself (progress, each obstacle
-                 cleared, the finish), e.g. for a meta-controller choosing skills, not for learning to move
+``"task"``       ``reward_forward + reward_clear + reward_finish``: the course's task (for a meta-controller)
 """
 
 from __future__ import annotations
