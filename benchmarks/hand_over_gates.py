@@ -3,6 +3,7 @@ jumper before each tall box and taking back after it (the hand-over a meta-contr
 
     python benchmarks/hand_over_gates.py                      # the shipped walk_v1 and jump_v1 (trees/steps_v1.yml)
     python benchmarks/hand_over_gates.py --walk runs/trees/steps_v1/walk-<hash>.skill.pt --jump jump_v1
+    python benchmarks/hand_over_gates.py --tree runs/trees/steps_v1_tree/tree-<hash>.skill.pt  # and a tree alone
 
 Whole episodes on held-out layouts (seeds from ``--seed``, never used in training), each figure with its 95 %
 bootstrap interval: the share of tall and of low boxes cleared (over all boxes of all episodes), the success rate
@@ -29,8 +30,9 @@ from sb3_skilltree.common.paths import pretrained_skill
 from sb3_skilltree.options import Skill, load_skill
 from sb3_skilltree.options.run_up import before_hand_over, past_hand_back
 
-#: A controller: (observation, the course) -> action, and a reset called at each episode's start.
-Controller = tuple[Callable[[np.ndarray, Any], np.ndarray], Callable[[], None]]
+#: A controller: (observation, the course) -> action, a reset called at each episode's start, and what it is shown
+#: after each step (``Skill.observe``: a tree's termination conditions read it).
+Controller = tuple[Callable[[np.ndarray, Any], np.ndarray], Callable[[], None], Callable[[Any, dict[str, Any]], None]]
 
 
 @dataclass
@@ -47,12 +49,12 @@ class Episode:
 
 
 def alone(skill: Skill) -> Controller:
-    """The skill acting on every step."""
+    """The skill (or a tree) acting on every step."""
 
     def act(obs: np.ndarray, course: Any) -> np.ndarray:
         return skill.predict(obs, deterministic=True)[0]
 
-    return act, skill.reset
+    return act, skill.reset, skill.observe
 
 
 class HandOver:
@@ -87,7 +89,7 @@ class HandOver:
 
 def run_episode(env: gym.Env, controller: Controller, seed: int, min_height: float) -> Episode:
     """One whole episode of ``controller`` on the layout of ``seed``."""
-    act, reset = controller
+    act, reset, observe = controller
     obs, info = env.reset(seed=seed)
     reset()
     course = env.unwrapped
@@ -96,6 +98,7 @@ def run_episode(env: gym.Env, controller: Controller, seed: int, min_height: flo
     done = False
     while not done:
         obs, _, terminated, truncated, info = env.step(act(obs, course))
+        observe(obs, info)
         episode.steps += 1
         done = terminated or truncated
     cleared = heights[: int(info["obstacles_cleared"])]
@@ -180,6 +183,7 @@ def main() -> None:
     parser.add_argument("--min-height", type=float, default=0.4, help="a box at least this tall (m) is a tall box")
     parser.add_argument("--distance", type=float, default=3.5, help="hand-over distance before a tall box (m)")
     parser.add_argument("--hand-back-past", type=float, default=1.5, help="hand-back distance past a tall box (m)")
+    parser.add_argument("--tree", nargs="*", default=[], help="also evaluate these trees (skill files) alone")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
 
@@ -190,8 +194,10 @@ def main() -> None:
     controllers: dict[str, Controller] = {
         "walk alone": alone(walk),
         "jump alone": alone(jump),
-        "hand-over rule": (rule.act, rule.reset),
+        "hand-over rule": (rule.act, rule.reset, lambda obs, info: None),
     }
+    for path in args.tree:
+        controllers[f"tree {Path(path).name}"] = alone(load_skill(path))
     rows = {}
     for name, controller in controllers.items():
         episodes = [run_episode(env, controller, args.seed + i, args.min_height) for i in range(args.episodes)]

@@ -294,6 +294,15 @@ def test_shipped_specs_are_valid():
         assert np.allclose(kwargs["action_noise"]._sigma, command["noise_std"])
 
 
+def test_every_shipped_spec_loads():
+    specs = {path.name: load_tree_spec(path) for path in sorted((ROOT / "trees").glob("*.yml"))}
+    assert {"steps.yml", "steps_v1.yml", "steps_v1_tree.yml", "v0_skills.yml"} <= set(specs)
+    tree = specs["steps_v1_tree.yml"]  # the v1 tree's options end where the hand-over rule hands over
+    assert tree.nodes["walk"].termination == {"name": "obstacle_within", "distance": 3.5, "min_height": 0.4}
+    assert tree.nodes["jump"].termination == {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}
+    assert tree.nodes["tree_task"].env_kwargs["reward_mode"] == "task"
+
+
 def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):
     text = (
         "root: jumper\nnodes:"
