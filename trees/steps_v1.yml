@@ -3,8 +3,9 @@
 #     --export-nodes walk_v1 jump_v1
 # walk_v1 is the flat walker trained 300k steps, for speed. walk_low fine-tunes the flat walker on v1 courses of low
 # boxes only; jump_window learns from scratch in the hand-over windows after walk_low's run-up to a tall box, and
-# jump_v1 goes on with 0.8 m long boxes and the paper's jump reward. walk_low and the jumpers trained on v1's first
-# defaults, pinned here. About 4 h on one core, node after node. Figures: docs/results.md.
+# jump_long_boxes goes on with 0.8 m long boxes and the paper's jump reward; these trained on v1's first defaults,
+# pinned here. jump_v1 fine-tunes it gently (lr 1e-4, noise 0.05) on v1 from walk_v1's run-ups, handed over 3-4 m
+# before the box as the gates' rule does. About 3 h on one core, node after node. Figures: docs/results.md.
 name: steps_v1
 description: a fast walker and a jumper for tall boxes, for SkillTree/CheetahSteps-v1
 roots: [walk_v1, jump_v1]
@@ -45,7 +46,7 @@ nodes:
     overrides: {learning_starts: 5000}
     steps: 150000
     seed: 0
-  jump_v1:
+  jump_long_boxes:
     algorithm: ddpg
     course: SkillTree/CheetahSteps-v1
     env_kwargs: {tall_length: 0.8, reward_mode: jump, flip_penalty: 50.0, low_height_range: [0.10, 0.25], first_box: 3.0,
@@ -55,4 +56,14 @@ nodes:
     start_from: {skill: walk_low, distance: [0.5, 2.5], min_height: 0.4, hand_back_past: 1.5, max_steps: 60}
     overrides: {learning_starts: 1000}
     steps: 150000
+    seed: 0
+  jump_v1:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
+    hyperparams: ddpg
+    init_from: jump_long_boxes
+    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
+    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
+    steps: 100000
     seed: 0
