@@ -92,6 +92,7 @@ def run_episode(env: gym.Env, controller: Controller, seed: int, min_height: flo
     act, reset, observe = controller
     obs, info = env.reset(seed=seed)
     reset()
+    observe(obs, info)
     course = env.unwrapped
     heights = list(course.obstacle_heights)  # type: ignore[attr-defined]
     episode = Episode(tall=sum(h >= min_height for h in heights), low=sum(h < min_height for h in heights))

@@ -76,10 +76,12 @@ def rollout(
     :param on_step: called with each step's info (e.g. to record which skill acted)
     :param section_start: torso x (m) from which rewards also count towards ``section_return`` (e.g. a ramp's foot)
     :param section_end: torso x (m) up to which they count (e.g. the ramp's top; None: no upper end)
-    :param observe: called with each step's observation and info, before the next ``predict`` (a tree's
-        ``Skill.observe``)
+    :param observe: called with the reset's and each step's observation and info, before the next ``predict`` (a
+        tree's ``Skill.observe``)
     """
     obs, info = env.reset(seed=seed)
+    if observe is not None:
+        observe(obs, info)
     total, length, flipped = 0.0, 0, False
     section_total, section_steps = 0.0, 0
     xs: list[float] = []

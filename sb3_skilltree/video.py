@@ -180,6 +180,7 @@ def record_video(
     try:
         obs, info = env.reset(seed=seed)
         skill.reset()
+        skill.observe(obs, info)
         try:
             first = env.render()
         except Exception as error:  # MuJoCo's GL errors come in several types

@@ -12,8 +12,9 @@ NONE = -1
 
 
 class MetaState:
-    """Which child runs in each env, which ran last and for how many steps, as integer arrays indexed by env, and the
-    ``info`` of the running child's first step (for its termination condition).
+    """Which child runs in each env, which ran last and for how many steps, as integer arrays indexed by env, the
+    ``info`` of the running child's first step (for its termination condition) and the last ``info`` observed (for
+    the meta observation's extras).
 
     Rows are added when a batch needs them (a new row starts empty); :meth:`reset` empties rows.
     """
@@ -23,6 +24,7 @@ class MetaState:
         self.last_child: np.ndarray
         self.steps: np.ndarray
         self.first_info: list[Mapping[str, Any] | None]
+        self.last_info: list[Mapping[str, Any] | None]
         self.reset()
 
     def ensure(self, n_envs: int) -> None:
@@ -33,6 +35,7 @@ class MetaState:
             self.last_child = np.concatenate([self.last_child, np.full(extra, NONE, dtype=np.int64)])
             self.steps = np.concatenate([self.steps, np.zeros(extra, dtype=np.int64)])
             self.first_info.extend([None] * extra)
+            self.last_info.extend([None] * extra)
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Empty ``rows`` (None: forget every row)."""
@@ -41,11 +44,12 @@ class MetaState:
             self.last_child = np.zeros(0, dtype=np.int64)
             self.steps = np.zeros(0, dtype=np.int64)
             self.first_info = []
+            self.last_info = []
             return
         self.ensure(int(rows.max(initial=-1)) + 1)
         self.child[rows], self.last_child[rows], self.steps[rows] = NONE, NONE, 0
         for row in rows.tolist():
-            self.first_info[row] = None
+            self.first_info[row] = self.last_info[row] = None
 
     def due(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
         """The ``rows`` that need a new child: none runs, or it used its step budget (``limits`` by child)."""

@@ -133,6 +133,7 @@ class RunUp(gym.Wrapper):
                 raise ValueError(f"no obstacle at least {self.config.min_height} m tall on this course to run up to")
             distance = float(self._rng.uniform(*self.config.distance))
             self.skill.reset()
+            self.skill.observe(obs, info)
             run_up_steps, ended = 0, False
             while before_hand_over(float(info["x_position"]), target[0], distance):
                 action, _ = self.skill.predict(obs, deterministic=True)

@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_skilltree.common.algorithms import infer_algorithm
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.options.meta_state import NONE, MetaState
-from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
+from sb3_skilltree.options.observations import check_extras, extended_observation_space, info_extras, one_hot_rows
 from sb3_skilltree.options.terminations import OptionContext, Termination, make_termination
 
 #: A termination predicate in code: called with the observation and the ``info`` of each low-level step.
@@ -131,6 +131,9 @@ class Skill:
     :param option_steps: For a meta-skill: the ``option_steps`` of the OptionsWrapper it was trained on
     :param include_last_skill: For a meta-skill: whether its model sees a one-hot of the child that ran last
         (``OptionsWrapper(include_last_skill=True)``)
+    :param observation_extras: For a meta-skill: the info keys its model sees after the observation
+        (``OptionsWrapper(observation_extras=...)``), read from the last info :meth:`observe` was given (after each
+        step, and after the reset: ``evaluation.rollout`` does so; SB3's ``evaluate_policy`` cannot)
     :param algorithm: Name of the algorithm that trained the model; inferred when None
     :param metadata: Free-form JSON-able facts about the skill (training command, seed, ...), kept in skill files
     """
@@ -146,6 +149,7 @@ class Skill:
         children: Sequence[Skill | BaseAlgorithm | BasePolicy] | None = None,
         option_steps: int | None = None,
         include_last_skill: bool = False,
+        observation_extras: Sequence[str] = (),
         algorithm: str | None = None,
         metadata: Mapping[str, Any] | None = None,
     ):
@@ -183,10 +187,13 @@ class Skill:
         self.children: tuple[Skill, ...] | None = None
         self.option_steps: int | None = None
         self.include_last_skill = bool(include_last_skill)
+        self.observation_extras = check_extras(observation_extras)
         model_space = policy.observation_space
         if children is None:
-            if option_steps is not None or include_last_skill:
-                raise ValueError(f"Skill {name!r}: option_steps/include_last_skill only apply to a skill with children")
+            if option_steps is not None or include_last_skill or self.observation_extras:
+                raise ValueError(
+                    f"Skill {name!r}: option_steps/include_last_skill/observation_extras only apply to a skill with children"
+                )
             self.observation_space: spaces.Space = model_space
             self.action_space: spaces.Space = policy.action_space
         else:
@@ -219,14 +226,17 @@ class Skill:
                     f"child {first.name!r} has {first.observation_space} -> {first.action_space}"
                 )
         expected_obs = (
-            extended_observation_space(first.observation_space, len(kids))
-            if self.include_last_skill
+            extended_observation_space(
+                first.observation_space, len(kids) if self.include_last_skill else 0, len(self.observation_extras)
+            )
+            if self.include_last_skill or self.observation_extras
             else first.observation_space
         )
         if self.policy.observation_space != expected_obs:
             raise ValueError(
                 f"Meta-skill {self.name!r}: its model observes {self.policy.observation_space}, but its children "
-                f"(include_last_skill={self.include_last_skill}) give {expected_obs}"
+                f"(include_last_skill={self.include_last_skill}, observation_extras={list(self.observation_extras)}) "
+                f"give {expected_obs}"
             )
         if self.policy.action_space != spaces.Discrete(len(kids)):
             raise ValueError(
@@ -302,6 +312,7 @@ class Skill:
             children=env.skills,
             option_steps=env.option_steps,
             include_last_skill=env.include_last_skill,
+            observation_extras=getattr(env, "observation_extras", ()),
             **kwargs,
         )
 
@@ -385,10 +396,14 @@ class Skill:
         """Pick a child with the model in each of ``rows`` (observations ``obs``) and start it there."""
         assert self.children is not None
         meta_obs = obs
-        if self.include_last_skill:
-            last = self._state.last_child[rows]
-            one_hots = self._one_hots[np.where(last == NONE, len(self.children), last)]
-            meta_obs = np.concatenate([obs, one_hots], axis=1).astype(self._one_hots.dtype, copy=False)
+        if self.include_last_skill or self.observation_extras:
+            parts = [obs]
+            if self.observation_extras:
+                parts.append(np.stack([self._extras_of(int(row)) for row in rows]))
+            if self.include_last_skill:
+                last = self._state.last_child[rows]
+                parts.append(self._one_hots[np.where(last == NONE, len(self.children), last)])
+            meta_obs = np.concatenate(parts, axis=1).astype(self._one_hots.dtype, copy=False)
         if self.normalization is not None:
             meta_obs = self.normalization(meta_obs)
         with th.no_grad():
@@ -396,7 +411,11 @@ class Skill:
         choices = np.asarray(choices, dtype=np.int64).reshape(-1)
         self._state.start(rows, choices)
         for index in np.unique(choices):
-            self.children[index].reset(rows[choices == index])
+            kid, kid_rows = self.children[index], rows[choices == index]
+            kid.reset(kid_rows)
+            if kid.children is not None:  # a meta child starts from what this skill last saw
+                for row in kid_rows.tolist():
+                    kid._state.last_info[row] = self._state.last_info[row] if row < len(self._state.last_info) else None
 
     def observe(self, observation: Any, info: Mapping[str, Any] | Sequence[Mapping[str, Any]], row: int | None = None) -> None:
         """
@@ -425,6 +444,8 @@ class Skill:
         if self.children is None:
             return
         self._state.ensure(int(rows.max()) + 1)
+        for i, row in enumerate(rows.tolist()):
+            self._state.last_info[row] = infos[i]
         child = self._state.child[rows]
         for index in np.unique(child[child != NONE]).tolist():
             where = np.flatnonzero(child == index)
@@ -450,6 +471,16 @@ class Skill:
         if isinstance(self.termination, Termination):
             return bool(self.termination(observation, info, context))
         return bool(self.termination(observation, dict(info)))
+
+    def _extras_of(self, row: int) -> np.ndarray:
+        """The observation extras of env ``row``, from the last info it was shown."""
+        info = self._state.last_info[row]
+        if info is None:
+            raise ValueError(
+                f"Meta-skill {self.name!r} observes info extras {list(self.observation_extras)}: call "
+                f"observe(obs, info) after the env's reset and after each step before it picks a skill (env {row})"
+            )
+        return info_extras(info, self.observation_extras, self._one_hots.dtype)
 
     def should_terminate(self, observation: Any, info: Mapping[str, Any], context: OptionContext | None = None) -> bool:
         """

@@ -140,6 +140,7 @@ def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str,
     if skill.children is not None:
         node["option_steps"] = skill.option_steps
         node["include_last_skill"] = skill.include_last_skill
+        node["observation_extras"] = list(skill.observation_extras)
         node["children"] = [_node(child, f"{prefix}children.{i}.", tensors) for i, child in enumerate(skill.children)]
     return node
 
@@ -361,6 +362,7 @@ def _build(
         children=children,
         option_steps=node.get("option_steps"),
         include_last_skill=bool(node.get("include_last_skill", False)),
+        observation_extras=tuple(node.get("observation_extras", ())),
         algorithm=algorithm,
         metadata=node.get("metadata") or {},
     )

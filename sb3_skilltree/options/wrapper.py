@@ -12,7 +12,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_skilltree.common.checks import check_int
-from sb3_skilltree.options.observations import extended_observation_space, one_hot_rows
+from sb3_skilltree.options.observations import check_extras, extended_observation_space, info_extras, one_hot_rows
 from sb3_skilltree.options.skill import Skill, as_skill, option_limit
 from sb3_skilltree.options.terminations import OptionContext
 
@@ -44,6 +44,10 @@ class OptionsWrapper(gym.Wrapper):
     :param gamma: Discount factor of the low-level rewards
     :param include_last_skill: Append a one-hot of the skill that ran last (zeros after reset) to the observation;
         needs a 1-D Box observation space
+    :param observation_extras: Info keys whose values (numbers, clipped to ``+-EXTRA_CLIP``) are appended to the
+        observation, before the one-hot: what the meta-controller needs to choose beyond what the skills observe
+        (e.g. ``next_obstacle_distance``, ``next_obstacle_height``), read from the last low-level step's info (the
+        reset's after a reset); needs a 1-D Box observation space
     """
 
     def __init__(
@@ -53,6 +57,7 @@ class OptionsWrapper(gym.Wrapper):
         option_steps: int = 10,
         gamma: float = 0.99,
         include_last_skill: bool = False,
+        observation_extras: Sequence[str] = (),
     ):
         super().__init__(env)
         self._option_steps = check_int("option_steps", option_steps)
@@ -79,11 +84,15 @@ class OptionsWrapper(gym.Wrapper):
 
         n_skills = len(self._skills)
         self._include_last_skill = bool(include_last_skill)
+        self._extras = check_extras(observation_extras)
         self.action_space = spaces.Discrete(n_skills)
-        if self._include_last_skill:
-            self.observation_space = extended_observation_space(env.observation_space, n_skills)
+        if self._include_last_skill or self._extras:
+            self.observation_space = extended_observation_space(
+                env.observation_space, n_skills if self._include_last_skill else 0, len(self._extras)
+            )
             self._one_hots = one_hot_rows(n_skills, self.observation_space.dtype)
         self._last_obs: Any = None
+        self._last_info: dict[str, Any] = {}
         self._last_skill = n_skills  # row of zeros in _one_hots
 
     def _check_skills(self) -> None:
@@ -125,10 +134,19 @@ class OptionsWrapper(gym.Wrapper):
         """Whether the observation ends with a one-hot of the skill that ran last."""
         return self._include_last_skill
 
-    def _observation(self, obs: Any) -> Any:
-        if not self._include_last_skill:
+    @property
+    def observation_extras(self) -> tuple[str, ...]:
+        """The info keys appended to the observation."""
+        return self._extras
+
+    def _observation(self, obs: Any, info: dict[str, Any]) -> Any:
+        if not (self._include_last_skill or self._extras):
             return obs
-        return np.concatenate((obs, self._one_hots[self._last_skill])).astype(self._one_hots.dtype, copy=False)
+        dtype = self._one_hots.dtype
+        parts = [obs, info_extras(info, self._extras, dtype)]
+        if self._include_last_skill:
+            parts.append(self._one_hots[self._last_skill])
+        return np.concatenate(parts).astype(dtype, copy=False)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """
@@ -137,9 +155,9 @@ class OptionsWrapper(gym.Wrapper):
         :return: The first observation and the env's reset info
         """
         obs, info = self.env.reset(seed=seed, options=options)
-        self._last_obs = obs
+        self._last_obs, self._last_info = obs, info
         self._last_skill = len(self._skills)
-        return self._observation(obs), info
+        return self._observation(obs, info), info
 
     def _skill_index(self, action: Any) -> int:
         if isinstance(action, int | np.integer):
@@ -165,6 +183,7 @@ class OptionsWrapper(gym.Wrapper):
         index = self._skill_index(action)
         skill = self._skills[index]
         skill.reset()
+        skill.observe(self._last_obs, self._last_info)  # a meta-skill starts from the state it is given
         # Local names: this loop runs once per low-level step.
         predict, observe, terminates, env_step = skill.predict, skill.observe, skill.terminates, self.env.step
         limit, gamma = self._limits[index], self._gamma
@@ -185,7 +204,7 @@ class OptionsWrapper(gym.Wrapper):
             first_info = info if first_info is None else first_info
             if skill.termination is not None and terminates(obs, info, OptionContext(n_steps, first_info)):
                 break
-        self._last_obs = obs
+        self._last_obs, self._last_info = obs, info
         self._last_skill = index
         info = dict(info)  # one copy per meta-step: never mutate the env's own dict
         info["option_steps"] = n_steps
@@ -193,4 +212,4 @@ class OptionsWrapper(gym.Wrapper):
         info["skill"] = skill.name
         info["skill_index"] = index
         info["option_reward_sum"] = raw_total
-        return self._observation(obs), total, bool(terminated), bool(truncated), info
+        return self._observation(obs, info), total, bool(terminated), bool(truncated), info

@@ -73,7 +73,12 @@ def node_setup(node: NodeSpec, n_actions: int | None) -> ModelSetup:
 
 
 def smdp_options(
-    env: gym.Env, children: Sequence[Skill], option_steps: int, kwargs: dict[str, Any], include_last_skill: bool = False
+    env: gym.Env,
+    children: Sequence[Skill],
+    option_steps: int,
+    kwargs: dict[str, Any],
+    include_last_skill: bool = False,
+    observation_extras: Sequence[str] = (),
 ) -> tuple[OptionsWrapper, dict[str, Any]]:
     """The options env of a meta-controller and its DQN kwargs with SMDP-exact targets (h-DQN eq. 5).
 
@@ -84,12 +89,18 @@ def smdp_options(
     :param option_steps: low-level steps per meta-step
     :param kwargs: the DQN's constructor kwargs (:func:`node_setup`'s)
     :param include_last_skill: append a one-hot of the last skill to the observation
+    :param observation_extras: info keys appended to the observation
     :return: the :class:`~sb3_skilltree.options.OptionsWrapper` and the kwargs with ``gamma``, ``replay_buffer_class``
         (:class:`~sb3_skilltree.options.SMDPReplayBuffer`) and its ``gamma`` set
     """
     gamma = float(kwargs.get("gamma", 0.99))
     options = OptionsWrapper(
-        env, list(children), option_steps=option_steps, gamma=gamma, include_last_skill=include_last_skill
+        env,
+        list(children),
+        option_steps=option_steps,
+        gamma=gamma,
+        include_last_skill=include_last_skill,
+        observation_extras=observation_extras,
     )
     return options, {
         **kwargs,
@@ -111,5 +122,7 @@ def node_training(node: NodeSpec, env: gym.Env, children: Sequence[Skill]) -> tu
     if node.is_leaf:
         return node_setup(node, n_actions=int(np.prod(env.action_space.shape))), env  # type: ignore[arg-type]
     setup = node_setup(node, n_actions=None)
-    options, kwargs = smdp_options(env, children, node.option_steps, setup.kwargs, node.include_last_skill)
+    options, kwargs = smdp_options(
+        env, children, node.option_steps, setup.kwargs, node.include_last_skill, node.observation_extras
+    )
     return setup._replace(kwargs=kwargs), options

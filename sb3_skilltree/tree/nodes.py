@@ -35,6 +35,7 @@ class NodeSpec:
     :param include_last_skill: append a one-hot of the last skill to the meta-controller's observation
     :param termination: the registered condition that ends this node's option early when a parent runs it, as data
         (``{"name": ..., **parameters}``; ``None``: only ``max_steps`` and the parent's ``option_steps`` end it)
+    :param observation_extras: info keys appended to the meta-controller's observation (meta-controllers only)
     """
 
     name: str
@@ -54,6 +55,7 @@ class NodeSpec:
     option_steps: int = 10
     include_last_skill: bool = False
     termination: dict[str, Any] | None = None
+    observation_extras: tuple[str, ...] = ()
 
     @property
     def is_leaf(self) -> bool:
@@ -113,7 +115,7 @@ class TreeSpec:
         node = self.nodes[name]
         content = asdict(node)
         content.pop("name")
-        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up", "termination"):
+        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up", "termination", "observation_extras"):
             if not content[key]:
                 content.pop(key)
         for key in ("hyperparams", "pretrained"):

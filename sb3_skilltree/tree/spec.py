@@ -28,8 +28,10 @@ Keys of a trained node:
 - ``termination``: what ends this node's option earlier when a parent runs it, a registered condition by name with
   its parameters (``{name: obstacle_within, distance: 3.5, min_height: 0.4}``,
   :mod:`sb3_skilltree.options.terminations`); stored in the node's skill file;
-- ``children``, ``option_steps``, ``include_last_skill``: a meta-controller's skills, the low-level steps per meta-step
-  and whether a one-hot of the last skill is appended to its observation.
+- ``children``, ``option_steps``, ``include_last_skill``, ``observation_extras``: a meta-controller's skills, the
+  low-level steps per meta-step, whether a one-hot of the last skill is appended to its observation, and the info
+  keys appended before it (``[next_obstacle_distance, next_obstacle_height]``; the course's reset info must have
+  them).
 
 A ``pretrained`` node (``walk: {pretrained: walk}``) loads ``sb3_skilltree/pretrained/walk.skill.pt`` (or a path
 relative to the spec); it takes only ``max_steps``, ``termination`` and ``description`` besides.
@@ -58,6 +60,7 @@ from sb3_skilltree.hyperparams import HyperparameterError, constructor_arguments
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.options.run_up import RunUpConfig
 from sb3_skilltree.options.skill_io import space_from_json
+from sb3_skilltree.options.observations import check_extras
 from sb3_skilltree.options.terminations import make_termination
 from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.nodes import NodeSpec, TreeSpec, TreeSpecError, dependencies
@@ -67,6 +70,7 @@ __all__ = [
     "TreeSpec",
     "TreeSpecError",
     "check_hyperparameters",
+    "check_observation_extras",
     "check_spaces",
     "dependencies",
     "load_tree_spec",
@@ -79,7 +83,7 @@ TOP_KEYS = frozenset({"name", "root", "roots", "nodes", "description"})
 COMMON_KEYS = frozenset({"max_steps", "description", "termination"})
 TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams", "overrides", "steps", "seed"}
 LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
-META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill"}
+META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill", "observation_extras"}
 PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
 #: rl-zoo3 keys an override may set besides constructor arguments (they build ``action_noise``).
 NOISE_KEYS = frozenset({"noise_type", "noise_std"})
@@ -213,6 +217,10 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
     include_last_skill = raw.get("include_last_skill", False)
     if not isinstance(include_last_skill, bool):
         raise TreeSpecError(f"{where}: include_last_skill must be true or false, got {include_last_skill!r}")
+    try:
+        extras = check_extras(raw.get("observation_extras", ()))
+    except (TypeError, ValueError) as error:
+        raise TreeSpecError(f"{where}: {error}") from None
     return NodeSpec(
         name=name,
         algorithm=raw["algorithm"],
@@ -230,6 +238,7 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
         option_steps=_int(where, "option_steps", raw.get("option_steps", 10), 1),
         include_last_skill=include_last_skill,
         termination=_termination(where, raw.get("termination")),
+        observation_extras=extras,
     )
 
 
@@ -281,6 +290,27 @@ def _spaces(path: Path, node: NodeSpec) -> tuple[gym.Space, gym.Space]:
     spaces = (env.observation_space, env.action_space)
     env.close()
     return spaces
+
+
+def check_observation_extras(path: Path, nodes: Mapping[str, NodeSpec]) -> None:
+    """Every meta-controller's ``observation_extras`` must be keys of its course's reset info.
+
+    :param path: what to name in error messages
+    :param nodes: the nodes by name
+    :raises TreeSpecError: a key the info lacks, naming the node and the key
+    """
+    for node in nodes.values():
+        if not node.observation_extras:
+            continue
+        env = gym.make(node.course, **node.env_kwargs)
+        _, info = env.reset(seed=0)
+        env.close()
+        missing = [key for key in node.observation_extras if key not in info]
+        if missing:
+            raise TreeSpecError(
+                f"{path}: node {node.name!r}: observation extra {missing[0]!r} is not in {node.course}'s info; "
+                f"its info has {sorted(info)}"
+            )
 
 
 def check_spaces(path: Path, nodes: Mapping[str, NodeSpec]) -> dict[str, tuple[gym.Space, gym.Space]]:
@@ -369,4 +399,5 @@ def load_tree_spec(path: str | Path) -> TreeSpec:
     _check_graph(path, roots, nodes)
     tree = TreeSpec(path=path, name=str(raw.get("name", path.stem)), roots=roots, nodes=nodes)
     check_hyperparameters(path, nodes, check_spaces(path, nodes))
+    check_observation_extras(path, nodes)
     return tree
