@@ -301,6 +301,7 @@ def test_every_shipped_spec_loads():
     assert tree.nodes["walk"].termination == {"name": "obstacle_within", "distance": 3.5, "min_height": 0.4}
     assert tree.nodes["jump"].termination == {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}
     assert tree.nodes["tree_task"].env_kwargs["reward_mode"] == "task"
+    assert tree.nodes["tree_task_obstacles"].observation_extras == ("next_obstacle_distance", "next_obstacle_height")
 
 
 def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):
