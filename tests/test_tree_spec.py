@@ -302,6 +302,7 @@ def test_every_shipped_spec_loads():
     assert tree.nodes["jump"].termination == {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}
     assert tree.nodes["tree_task"].env_kwargs["reward_mode"] == "task"
     assert tree.nodes["tree_task_obstacles"].observation_extras == ("next_obstacle_distance", "next_obstacle_height")
+    assert [tree.nodes[f"tree_task_obstacles_s{seed}"].seed for seed in (1, 2)] == [1, 2]
 
 
 def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):

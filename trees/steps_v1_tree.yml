@@ -4,7 +4,7 @@
 #   python -m sb3_skilltree train-tree trees/steps_v1_tree.yml --out runs/trees/steps_v1_tree --eval-episodes 20
 name: steps_v1_tree
 description: a meta-controller over walk_v1 and jump_v1 with termination conditions, on SkillTree/CheetahSteps-v1
-roots: [tree, tree_task, tree_obstacles, tree_task_obstacles]
+roots: [tree, tree_task, tree_obstacles, tree_task_obstacles, tree_task_obstacles_s1, tree_task_obstacles_s2]
 nodes:
   walk: {pretrained: walk_v1, max_steps: 200, termination: {name: obstacle_within, distance: 3.5, min_height: 0.4}}
   jump: {pretrained: jump_v1, max_steps: 200, termination: {name: past_obstacle, distance: 1.5, min_height: 0.4}}
@@ -54,3 +54,27 @@ nodes:
     max_steps: 1000
     steps: 20000
     seed: 0
+  tree_task_obstacles_s1:
+    algorithm: dqn
+    children: [walk, jump]
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: task, flip_penalty: 50.0}
+    hyperparams: dqn
+    option_steps: 200
+    include_last_skill: true
+    observation_extras: [next_obstacle_distance, next_obstacle_height]
+    max_steps: 1000
+    steps: 20000
+    seed: 1
+  tree_task_obstacles_s2:
+    algorithm: dqn
+    children: [walk, jump]
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: task, flip_penalty: 50.0}
+    hyperparams: dqn
+    option_steps: 200
+    include_last_skill: true
+    observation_extras: [next_obstacle_distance, next_obstacle_height]
+    max_steps: 1000
+    steps: 20000
+    seed: 2
