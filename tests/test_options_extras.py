@@ -100,6 +100,20 @@ def test_a_tree_that_was_not_shown_the_reset_says_so():
         tree.predict(obs)
 
 
+def test_episode_start_keeps_the_reset_info_just_observed():
+    _, tree = _tree(_options(observation_extras=EXTRAS))
+    env = gym.make(COURSE)
+    obs, info = env.reset(seed=0)
+    tree.observe(obs, info)
+    tree.predict(obs, episode_start=np.array([True]))  # SB3's convention on an episode's first step
+    batch = np.stack([obs, obs])
+    tree.observe(batch, [info, info])
+    tree.predict(batch, episode_start=np.array([True, True]))
+    tree.reset()  # a reset between episodes forgets it: the next episode's reset must be observed again
+    with pytest.raises(ValueError, match="call observe"):
+        tree.predict(obs)
+
+
 def test_a_tree_with_extras_inside_a_higher_options_wrapper():
     _, low = _tree(_options(observation_extras=EXTRAS))
     upper = OptionsWrapper(gym.make(COURSE, max_steps=40, max_episode_steps=40), [low], option_steps=6)

@@ -37,8 +37,14 @@ class MetaState:
             self.first_info.extend([None] * extra)
             self.last_info.extend([None] * extra)
 
-    def reset(self, rows: np.ndarray | None = None) -> None:
-        """Empty ``rows`` (None: forget every row)."""
+    def reset(self, rows: np.ndarray | None = None, keep_info: bool = False) -> None:
+        """Empty ``rows`` (None: forget every row).
+
+        :param rows: the rows to empty
+        :param keep_info: keep their last observed info (an episode starts from the reset just observed)
+        """
+        if rows is None and keep_info:
+            rows = np.arange(len(self.child))
         if rows is None:
             self.child = np.zeros(0, dtype=np.int64)
             self.last_child = np.zeros(0, dtype=np.int64)
@@ -49,7 +55,9 @@ class MetaState:
         self.ensure(int(rows.max(initial=-1)) + 1)
         self.child[rows], self.last_child[rows], self.steps[rows] = NONE, NONE, 0
         for row in rows.tolist():
-            self.first_info[row] = self.last_info[row] = None
+            self.first_info[row] = None
+            if not keep_info:
+                self.last_info[row] = None
 
     def due(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
         """The ``rows`` that need a new child: none runs, or it used its step budget (``limits`` by child)."""

@@ -365,7 +365,8 @@ class Skill:
             obs = obs[None]
         if episode_start is not None and np.any(episode_start):
             starts = np.flatnonzero(np.asarray(episode_start, dtype=bool).reshape(-1))
-            self.reset(starts if batched else None)
+            # The envs' reset infos were observed just before this first step: keep them (observation extras)
+            self._state.reset(starts if batched else None, keep_info=True)
         action = self._act(obs, np.arange(len(obs)), deterministic)
         return (action if batched else action[0]), state
 
