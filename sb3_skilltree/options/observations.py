@@ -28,6 +28,21 @@ def extended_observation_space(space: spaces.Space, n_skills: int, n_extras: int
     return spaces.Box(low=low, high=high, dtype=space.dtype)  # type: ignore[arg-type]
 
 
+def meta_observation_space(
+    space: spaces.Space, n_skills: int, include_last_skill: bool, extras: Sequence[str]
+) -> spaces.Space:
+    """
+    :param space: The environment's observation space
+    :param n_skills: Number of skills
+    :param include_last_skill: Whether a one-hot of the last skill is appended
+    :param extras: The info keys appended
+    :return: The meta-controller's observation space (``space`` itself when nothing is appended)
+    """
+    if not (include_last_skill or extras):
+        return space
+    return extended_observation_space(space, n_skills if include_last_skill else 0, len(extras))
+
+
 def one_hot_rows(n_skills: int, dtype: Any) -> np.ndarray:
     """
     :param n_skills: Number of skills

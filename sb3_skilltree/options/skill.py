@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_skilltree.common.algorithms import infer_algorithm
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.options.meta_state import NONE, MetaState
-from sb3_skilltree.options.observations import check_extras, extended_observation_space, info_extras, one_hot_rows
+from sb3_skilltree.options.observations import check_extras, info_extras, meta_observation_space, one_hot_rows
 from sb3_skilltree.options.terminations import OptionContext, Termination, make_termination
 
 #: A termination predicate in code: called with the observation and the ``info`` of each low-level step.
@@ -225,12 +225,8 @@ class Skill:
                     f"Meta-skill {self.name!r}: child {kid.name!r} has spaces {kid.observation_space} -> {kid.action_space}, "
                     f"child {first.name!r} has {first.observation_space} -> {first.action_space}"
                 )
-        expected_obs = (
-            extended_observation_space(
-                first.observation_space, len(kids) if self.include_last_skill else 0, len(self.observation_extras)
-            )
-            if self.include_last_skill or self.observation_extras
-            else first.observation_space
+        expected_obs = meta_observation_space(
+            first.observation_space, len(kids), self.include_last_skill, self.observation_extras
         )
         if self.policy.observation_space != expected_obs:
             raise ValueError(
@@ -416,7 +412,7 @@ class Skill:
             kid.reset(kid_rows)
             if kid.children is not None:  # a meta child starts from what this skill last saw
                 for row in kid_rows.tolist():
-                    kid._state.last_info[row] = self._state.last_info[row] if row < len(self._state.last_info) else None
+                    kid._state.last_info[row] = self._state.last_info[row]
 
     def observe(self, observation: Any, info: Mapping[str, Any] | Sequence[Mapping[str, Any]], row: int | None = None) -> None:
         """

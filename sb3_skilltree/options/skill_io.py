@@ -401,9 +401,10 @@ def load_skill(
     except (ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{path} has unreadable skill metadata: {err}") from err
     tensors: dict[str, th.Tensor] = payload["tensors"]
-    unknown = sorted(set(terminations or {}) - set(_names(tree)))
+    names = _names(tree)
+    unknown = sorted(set(terminations or {}) - set(names))
     if unknown:
-        raise ValueError(f"load_skill terminations name {unknown[0]!r}, no skill of {path}; its skills: {_names(tree)}")
+        raise ValueError(f"load_skill terminations name {unknown[0]!r}, no skill of {path}; its skills: {names}")
     try:
         return _build(tree, tensors, dict(terminations or {}), device)
     except KeyError as err:

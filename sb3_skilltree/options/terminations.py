@@ -61,14 +61,17 @@ class Termination:
         """:return: ``{"name": ..., **parameters}``, what :func:`make_termination` takes back"""
         return {"name": self.name, **dataclasses.asdict(self)}  # type: ignore[call-overload]
 
-    def _read(self, info: Mapping[str, Any], key: str) -> float:
+    def _get(self, info: Mapping[str, Any], key: str) -> Any:
         try:
-            return float(info[key])
+            return info[key]
         except KeyError:
             raise ValueError(
                 f"termination {self.name!r} reads info[{key!r}], which this env's step info lacks (a SkillTree course "
                 f"gives it); info has {sorted(info)}"
             ) from None
+
+    def _read(self, info: Mapping[str, Any], key: str) -> float:
+        return float(self._get(info, key))
 
 
 #: Registered conditions by name.
@@ -161,10 +164,9 @@ class ObstacleWithin(Termination):
         object.__setattr__(self, "min_height", check_number("obstacle_within min_height", self.min_height, 0.0))
 
     def __call__(self, observation: Any, info: Mapping[str, Any], context: OptionContext) -> bool:
-        if "obstacles_ahead" not in info:
-            self._read(info, "obstacles_ahead")  # raises, naming the key
+        ahead = self._get(info, "obstacles_ahead")
         nose = self._read(info, "x_position") + NOSE_OFFSET
-        for near_face, height in info["obstacles_ahead"]:
+        for near_face, height in ahead:
             if height >= self.min_height:
                 return near_face - nose <= self.distance
         return False

@@ -12,7 +12,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_skilltree.common.checks import check_int
-from sb3_skilltree.options.observations import check_extras, extended_observation_space, info_extras, one_hot_rows
+from sb3_skilltree.options.observations import check_extras, info_extras, meta_observation_space, one_hot_rows
 from sb3_skilltree.options.skill import Skill, as_skill, option_limit
 from sb3_skilltree.options.terminations import OptionContext
 
@@ -86,11 +86,10 @@ class OptionsWrapper(gym.Wrapper):
         self._include_last_skill = bool(include_last_skill)
         self._extras = check_extras(observation_extras)
         self.action_space = spaces.Discrete(n_skills)
-        if self._include_last_skill or self._extras:
-            self.observation_space = extended_observation_space(
-                env.observation_space, n_skills if self._include_last_skill else 0, len(self._extras)
-            )
-            self._one_hots = one_hot_rows(n_skills, self.observation_space.dtype)
+        self.observation_space = meta_observation_space(
+            env.observation_space, n_skills, self._include_last_skill, self._extras
+        )
+        self._one_hots = one_hot_rows(n_skills, self.observation_space.dtype)
         self._last_obs: Any = None
         self._last_info: dict[str, Any] = {}
         self._last_skill = n_skills  # row of zeros in _one_hots
