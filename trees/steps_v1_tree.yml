@@ -1,6 +1,5 @@
-# A DQN over the shipped v1 walker and jumper whose options end where benchmarks/hand_over_gates.py hands over
-# (issue 23, in progress: it does not yet choose as well as that rule), on the dense or the task reward, seeing the
-# next obstacle's distance and height or not. Figures: docs/results.md.
+# A DQN over the shipped v1 walker and jumper whose options end where benchmarks/hand_over_gates.py hands over, on
+# the dense or the task reward, seeing the next obstacle's distance and height or not. Figures: docs/results.md.
 #   python -m sb3_skilltree train-tree trees/steps_v1_tree.yml --out runs/trees/steps_v1_tree --eval-episodes 20
 name: steps_v1_tree
 description: a meta-controller over walk_v1 and jump_v1 with termination conditions, on SkillTree/CheetahSteps-v1
