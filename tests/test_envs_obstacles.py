@@ -49,6 +49,7 @@ NAN = float("nan")
         ("SkillTree/CheetahWalk-v0", {"on_unstable": "ignore"}, "on_unstable"),
         ("SkillTree/CheetahWalk-v0", {"stand_bonus": -5.0}, "stand_bonus"),
         ("SkillTree/CheetahWalk-v0", {"flip_penalty": -1.0}, "flip_penalty"),
+        ("SkillTree/CheetahSteps-v1", {"finish_bonus": -1.0}, "finish_bonus must be in"),
     ],
 )
 def test_bad_course_kwargs_raise_at_make(env_id, kwargs, match):
@@ -64,6 +65,7 @@ def test_bad_course_kwargs_raise_at_make(env_id, kwargs, match):
         ("SkillTree/CheetahWalk-v0", {"terrain_scan": True}, "terrain_scan must be an integer"),
         ("SkillTree/CheetahWalk-v0", {"frame_skip": 5.0}, "frame_skip must be an integer >= 1"),
         ("SkillTree/CheetahWalk-v0", {"flip_angle": "90"}, "flip_angle must be a number"),
+        ("SkillTree/CheetahBox-v0", {"finish_bonus": "100"}, "finish_bonus must be a number"),
         ("SkillTree/CheetahSteps-v0", {"num_steps": 2.0}, "num_steps must be an integer >= 1"),
         ("SkillTree/CheetahSteps-v0", {"num_steps": 1.0, "step_heights": [0.2]}, "num_steps must be an integer"),
         ("SkillTree/CheetahSteps-v0", {"step_heights": "0.2"}, "step_heights must be a list"),
