@@ -16,11 +16,23 @@ import numpy as np
 from sb3_skilltree.common.bootstrap import bootstrap_ci
 from sb3_skilltree.common.checks import check_int
 
-__all__ = ["EpisodeStats", "bootstrap_ci", "evaluate", "format_summary_table", "mean_figures", "rollout", "summarize"]
+__all__ = [
+    "TALL_BOX_HEIGHT",
+    "EpisodeStats",
+    "bootstrap_ci",
+    "evaluate",
+    "format_summary_table",
+    "mean_figures",
+    "rollout",
+    "summarize",
+]
 
 Predict = Callable[[np.ndarray], np.ndarray]
 #: Shown each step's observation and info after it (``Skill.observe``: a tree's termination conditions read them).
 Observe = Callable[[Any, dict[str, Any]], None]
+#: Boxes at least this tall (m) count as tall in the figures (Steps-v1: tall 0.50-0.65 m, low 0.05-0.15 m), the
+#: ``min_height`` of the v1 skills' termination conditions.
+TALL_BOX_HEIGHT = 0.4
 
 
 @dataclass
@@ -37,6 +49,11 @@ class EpisodeStats:
     :param section_steps: number of those steps
     :param x_positions: torso x at every step (when recorded)
     :param frames: rendered frames (when recorded)
+    :param tall_boxes: obstacles of the layout at least :data:`TALL_BOX_HEIGHT` tall (0 on courses without heights)
+    :param tall_boxes_cleared: how many of them were cleared (obstacles are cleared in course order)
+    :param low_boxes: the layout's lower obstacles
+    :param low_boxes_cleared: how many of them were cleared
+    :param distance: torso x at the end minus at the reset (m)
     """
 
     episode_return: float
@@ -48,6 +65,11 @@ class EpisodeStats:
     section_steps: int = 0
     x_positions: list[float] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
+    tall_boxes: int = 0
+    tall_boxes_cleared: int = 0
+    low_boxes: int = 0
+    low_boxes_cleared: int = 0
+    distance: float = 0.0
 
     @property
     def section_reward_per_step(self) -> float:
@@ -82,6 +104,7 @@ def rollout(
     obs, info = env.reset(seed=seed)
     if observe is not None:
         observe(obs, info)
+    start_x = float(info.get("x_position", 0.0))
     total, length, flipped = 0.0, 0, False
     section_total, section_steps = 0.0, 0
     xs: list[float] = []
@@ -105,9 +128,17 @@ def rollout(
             observe(obs, info)
         length += 1
         done = terminated or truncated
+    cleared = int(info.get("obstacles_cleared", 0))
+    heights = [float(h) for h in getattr(env.unwrapped, "obstacle_heights", ())]
+    tall = [h >= TALL_BOX_HEIGHT for h in heights]
     return EpisodeStats(
+        tall_boxes=sum(tall),
+        tall_boxes_cleared=sum(tall[:cleared]),
+        low_boxes=len(tall) - sum(tall),
+        low_boxes_cleared=cleared - sum(tall[:cleared]) if heights else 0,
+        distance=float(info.get("x_position", start_x)) - start_x,
         episode_return=total,
-        obstacles_cleared=int(info.get("obstacles_cleared", 0)),
+        obstacles_cleared=cleared,
         success=bool(info.get("is_success", False)),
         flipped=flipped,
         length=length,

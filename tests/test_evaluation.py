@@ -52,3 +52,14 @@ def test_summary_table():
     assert summary["success_rate"][0] == 0.5 and summary["flip_rate"][0] == 0.5 and summary["obstacles_cleared"][0] == 1.0
     table = format_summary_table({"tree": summary}, episodes=2)
     assert "| tree | 5.00 [" in table and "(2 episodes)" in table
+
+
+def test_rollout_counts_tall_and_low_boxes_and_the_distance():
+    env = gym.make("SkillTree/CheetahSteps-v1")
+    episode = rollout(env, lambda obs: np.zeros(6, dtype=np.float32), seed=3)
+    heights = env.unwrapped.obstacle_heights
+    assert (episode.tall_boxes, episode.low_boxes) == (sum(h >= 0.4 for h in heights), sum(h < 0.4 for h in heights)) == (2, 2)
+    assert episode.tall_boxes_cleared == episode.low_boxes_cleared == 0  # standing still clears nothing
+    assert abs(episode.distance) < 1.0
+    flat = rollout(gym.make("SkillTree/CheetahWalk-v0"), lambda obs: np.ones(6, dtype=np.float32), seed=3)
+    assert (flat.tall_boxes, flat.low_boxes, flat.tall_boxes_cleared) == (0, 0, 0)  # no obstacles, nothing to count

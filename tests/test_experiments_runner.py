@@ -66,7 +66,7 @@ def test_every_experiment_passes_its_own_checks(tmp_path):
 
 
 def test_the_paper_experiments_are_all_there():
-    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps", "steps_tall"}
+    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps", "steps_tall", "steps_v1"}
     jump = get_experiment("jump")
     assert {a.env_kwargs["reward_mode"] for a in jump.arms} == {"dense", "box_bonus", "jump", "no_torque", "sparse"}
     assert {a.algorithm for a in jump.arms} == {"DDPG", "NAF"}
@@ -127,6 +127,41 @@ def test_meta_controller_arm(tmp_path):
     assert (tmp_path / "tiny" / "report_budget.png").stat().st_size > 1000
 
 
+def test_a_shipped_arm_is_evaluated_not_trained(tmp_path):
+    arm = Arm("jump_alone", "jump_v1 alone", "DDPG", "SkillTree/CheetahSteps-v1", 1, shipped="jump_v1", seeds=(3,))
+    experiment = tiny_experiment(arms=(arm,), metrics=("success", "tall_cleared", "flips_per_100m", "finish_steps"))
+    (result,) = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    folder = run_dir(tmp_path, experiment, arm, 0)  # one run, whatever the seeds
+    assert sorted(p.name for p in folder.iterdir()) == ["lease.log", "result.json"]  # no model, no curve
+    assert result["low_level_steps"] == 196_673 and result["skill_training_steps"] == 0  # the file's own training
+    assert len(result["episodes"]) == 2 and all(e["tall_boxes"] == 2 and e["low_boxes"] == 2 for e in result["episodes"])
+    final = result["final"]
+    tall = sum(e["tall_boxes_cleared"] for e in result["episodes"]) / 4
+    assert final["tall_cleared"] == pytest.approx(tall)
+    assert final["flips_per_100m"] == pytest.approx(
+        100 * sum(e["flipped"] for e in result["episodes"]) / sum(e["distance"] for e in result["episodes"])
+    )
+    text = write_report(experiment, tmp_path)
+    assert "| jump_v1 alone | 0 | shipped | 196673 |" in text
+    assert "| jump_v1 alone | 1 |" in text  # the group table
+
+
+def test_a_tree_arm_with_terminations_and_extras_counts_its_choices(tmp_path):
+    from sb3_skilltree.experiments.configs import V1_SKILL_KWARGS
+
+    tree = get_experiment("steps_v1").arm("tree")
+    arm = replace(tree, steps=30, overrides={"learning_starts": 10, "policy_kwargs": {"net_arch": [16]}}, seeds=(0,))
+    experiment = tiny_experiment(arms=(arm,), eval_interval=100_000, metrics=("success", "tall_cleared"))
+    (result,) = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    assert result["steps"] == 30 and result["low_level_steps"] > 30
+    counted = sum(sum(by_child.values()) for by_child in result["choices"].values())
+    assert counted == sum(e["length"] for e in result["episodes"])  # every step of the final evaluation, once
+    assert set(result["choices"]["> 5 m"]) == {"walk_v1", "jump_v1"}
+    assert tree.skill_kwargs == {"walk_v1": V1_SKILL_KWARGS[0], "jump_v1": V1_SKILL_KWARGS[1]}
+    text = write_report(experiment, tmp_path)
+    assert "Where the trees run their last skill" in text and (tmp_path / "tiny" / "choices.png").stat().st_size > 1000
+
+
 def test_parallel_workers(tmp_path):
     experiment = tiny_experiment(seeds=(0, 1), arms=tiny_experiment().arms[1:])
     results = run_experiment(experiment, runs_dir=tmp_path, workers=2, progress_bar=False, log=lambda _: None)
@@ -146,6 +181,20 @@ def test_parallel_workers(tmp_path):
         ({"steps": 300.0}, TypeError, "steps must be an integer"),
         ({"steps": 100}, ValueError, "learning_starts=100 >= the budget of 100 steps"),
         ({"algorithm": "DQN", "skills": ("walk", "fly")}, ValueError, "no shipped skill 'fly'"),
+        ({"shipped": "fly"}, ValueError, "no shipped skill 'fly'"),
+        ({"shipped": "walk", "skills": ("walk",)}, ValueError, "a shipped arm evaluates one skill"),
+        ({"node_kwargs": {"colour": "red"}}, TreeSpecError, "unknown key 'colour' for a leaf node"),
+        ({"node_kwargs": {"steps": 5}}, TreeSpecError, r"node_kwargs \['steps'\] are the arm's own fields"),
+        (
+            {"algorithm": "DQN", "skills": ("walk", "jump"), "skill_kwargs": {"jump": {"termination": {"name": "landed"}}}},
+            TreeSpecError,
+            "unknown termination 'landed'",
+        ),
+        (
+            {"algorithm": "DQN", "skills": ("walk", "jump"), "skill_kwargs": {"fly": {"max_steps": 5}}},
+            TreeSpecError,
+            r"skill_kwargs for \['fly'\], which are not among its skills",
+        ),
     ],
 )
 def test_bad_arms_are_refused_before_training(tmp_path, arm_changes, error, match):

@@ -71,7 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.name == "list":
         for experiment in EXPERIMENTS.values():
-            arms = ", ".join(f"{a.name} ({a.steps}{f', seeds {list(a.seeds)}' if a.seeds else ''})" for a in experiment.arms)
+            arms = ", ".join(
+                f"{a.name} ({a.steps}{f', seeds {list(a.seeds)}' if a.seeds else ''})" if a.trains else f"{a.name} (shipped)"
+                for a in experiment.arms
+            )
             print(f"{experiment.name}: {experiment.title}\n  seeds {list(experiment.seeds)}; arms (steps): {arms}")
         return 0
     try:

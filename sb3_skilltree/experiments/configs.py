@@ -16,7 +16,7 @@ from typing import Any
 from sb3_skilltree.common.paths import pretrained_skill, zoo_hyperparams_dir
 from sb3_skilltree.envs import COURSE_IDS
 from sb3_skilltree.options import read_low_level_steps
-from sb3_skilltree.tree.spec import NodeSpec, parse_node
+from sb3_skilltree.tree.spec import NodeSpec, TreeSpecError, parse_node
 
 #: Reward variants the paper tried for the jumping skill (section 5.2): dense forward reward, a bonus for
 #: standing on the box, a reward for jumping, no torque penalty, sparse rewards for getting onto the box.
@@ -48,6 +48,11 @@ class Arm:
         run); an explicit ``--seeds`` applies to every arm
     :param budget_of: name of a meta-controller arm whose whole budget this flat arm gets: that arm's low-level
         steps plus its skills' training steps (kept when :meth:`Experiment.with_steps` changes the budgets)
+    :param node_kwargs: more keys of the arm's tree node (a meta-controller's ``include_last_skill``,
+        ``observation_extras``), validated as a spec's are
+    :param skill_kwargs: per shipped skill, more keys of its pretrained node (``termination``, ``max_steps``)
+    :param shipped: a shipped skill evaluated as it is, not trained (``algorithm`` and ``steps`` then say how it was
+        trained, for the tables); such an arm has one seed's run, whatever the seed
     """
 
     name: str
@@ -63,11 +68,19 @@ class Arm:
     group: str | None = None
     seeds: tuple[int, ...] | None = None
     budget_of: str | None = None
+    node_kwargs: dict[str, Any] = field(default_factory=dict)
+    skill_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    shipped: str | None = None
 
     @property
     def is_meta(self) -> bool:
         """Whether this arm is a meta-controller over shipped skills."""
         return bool(self.skills)
+
+    @property
+    def trains(self) -> bool:
+        """Whether this arm trains an agent (a ``shipped`` arm only evaluates one)."""
+        return self.shipped is None
 
 
 @dataclass(frozen=True)
@@ -113,7 +126,9 @@ class Experiment:
 
         :param steps: low-level step budget per run
         """
-        arms = [replace(a, steps=max(1, steps // a.option_steps) if a.is_meta else steps) for a in self.arms]
+        arms = [
+            a if not a.trains else replace(a, steps=max(1, steps // a.option_steps) if a.is_meta else steps) for a in self.arms
+        ]
         by_name = {a.name: a for a in arms}
         for i, arm in enumerate(arms):
             if arm.budget_of is not None:
@@ -128,9 +143,13 @@ def arm_nodes(arm: Arm, seed: int = 0, hyperparams_dir: str | Path | None = None
     :param arm: the arm
     :param seed: the run's seed
     :param hyperparams_dir: folder of the ``<algorithm>.yml`` zoo files (default: the package's ``zoo_hyperparams``)
-    :raises TreeSpecError: a missing zoo file or skill, an override the algorithm does not accept, ... (naming the arm)
+    :raises TreeSpecError: a missing zoo file or skill, an override the algorithm does not accept, a ``node_kwargs`` or
+        ``skill_kwargs`` key a node does not take or a skill the arm does not pick from, ... (naming the arm)
     """
     folder = Path(hyperparams_dir) if hyperparams_dir is not None else zoo_hyperparams_dir()
+    unknown = sorted(set(arm.skill_kwargs) - set(arm.skills))
+    if unknown:
+        raise TreeSpecError(f"arm {arm.name!r}: skill_kwargs for {unknown}, which are not among its skills {list(arm.skills)}")
     raw: dict[str, Any] = {
         "algorithm": arm.algorithm.lower(),
         "course": arm.course,
@@ -142,7 +161,14 @@ def arm_nodes(arm: Arm, seed: int = 0, hyperparams_dir: str | Path | None = None
     }
     if arm.is_meta:
         raw.update(children=list(arm.skills), option_steps=arm.option_steps)
-    children = [parse_node(name, {"pretrained": name}, folder, f"arm {arm.name!r}: skill {name!r}") for name in arm.skills]
+    taken = sorted(set(arm.node_kwargs) & set(raw))
+    if taken:
+        raise TreeSpecError(f"arm {arm.name!r}: node_kwargs {taken} are the arm's own fields; set them on the Arm")
+    raw.update(arm.node_kwargs)
+    children = [
+        parse_node(name, {**arm.skill_kwargs.get(name, {}), "pretrained": name}, folder, f"arm {arm.name!r}: skill {name!r}")
+        for name in arm.skills
+    ]
     return parse_node(arm.name, raw, folder, f"arm {arm.name!r}"), children
 
 
@@ -321,7 +347,68 @@ def _equal_budget(base: Experiment, tree: Arm, steps: int) -> Arm:
     return replace(base.arm("ddpg_equal"), name=f"ddpg_equal_{size}", label=label, steps=steps, budget_of=tree.name)
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall())}
+V1_COURSE = "SkillTree/CheetahSteps-v1"
+#: Where the v1 skills hand over, as the gates' rule does (trees/steps_v1_tree.yml): the walker ends with a tall box
+#: 3.5 m ahead of its nose, the jumper once its rear is 1.5 m past one; either after at most 200 steps.
+V1_SKILL_KWARGS = (
+    {"max_steps": 200, "termination": {"name": "obstacle_within", "distance": 3.5, "min_height": 0.4}},
+    {"max_steps": 200, "termination": {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}},
+)
+#: The v1 tree's whole budget, rounded up: every node under trees/steps_v1.yml's walk_v1 and jump_v1 (1,175,212
+#: low-level steps on seed 0, the run-ups of start_from included) plus its meta-controller's (~275k-285k).
+V1_WHOLE_BUDGET = 1_450_000
+#: Name suffixes of the shipped v1 skill pairs (skill seed 0 is ``walk_v1``/``jump_v1``).
+V1_SKILL_SEEDS = ("",)
+
+
+def _steps_v1() -> Experiment:
+    def tree(suffix: str) -> Arm:
+        skills = (f"walk_v1{suffix}", f"jump_v1{suffix}")
+        return Arm(
+            f"tree{suffix}",
+            f"DQN over {', '.join(skills)}",
+            "DQN",
+            V1_COURSE,
+            20_000,
+            env_kwargs={"reward_mode": "task", "flip_penalty": 50.0},
+            skills=skills,
+            option_steps=200,
+            group="tree",
+            node_kwargs={"include_last_skill": True, "observation_extras": ["next_obstacle_distance", "next_obstacle_height"]},
+            skill_kwargs=dict(zip(skills, V1_SKILL_KWARGS, strict=True)),
+        )
+
+    def alone(role: str, suffix: str) -> Arm:
+        name = f"{role}_v1{suffix}"
+        return Arm(f"{role}_alone{suffix}", f"{name} alone", "DDPG", V1_COURSE, 1, group=f"{role} alone", shipped=name)
+
+    seeds = V1_SKILL_SEEDS
+    return Experiment(
+        name="steps_v1",
+        title="Steps-v1: DQN over the v1 walker and jumper vs each skill alone and flat DDPG at the whole budget",
+        paper_claim="The meta-controller beat the flat DDPG baseline by about 20 reward points (on the paper's steps).",
+        arms=(
+            *(tree(s) for s in seeds),
+            *(alone(role, s) for role in ("walk", "jump") for s in seeds),
+            Arm(
+                "ddpg_equal",
+                "flat DDPG (whole budget)",
+                "DDPG",
+                V1_COURSE,
+                V1_WHOLE_BUDGET,
+                {"flip_penalty": 50.0},
+                seeds=(0,),
+            ),
+        ),
+        seeds=tuple(range(10)),
+        eval_interval=100_000,
+        eval_episodes=5,
+        final_episodes=100,
+        metrics=("success", "tall_cleared", "low_cleared", "flips_per_100m", "finish_steps", "return"),
+    )
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall(), _steps_v1())}
 
 
 def get_experiment(name: str) -> Experiment:

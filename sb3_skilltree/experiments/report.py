@@ -15,7 +15,9 @@ import numpy as np
 
 from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
 from sb3_skilltree.experiments.configs import Experiment, skill_training_steps, whole_budget
+from sb3_skilltree.experiments.paired import choice_table, group_figures_table, paired_table, plot_choices
 from sb3_skilltree.experiments.runner import RESULT, run_dir
+from sb3_skilltree.experiments.training import EVAL_FIELDS
 
 METRIC_NAMES = {
     "return": "return",
@@ -25,6 +27,10 @@ METRIC_NAMES = {
     "section_return": "return on the obstacle section",
     "section_steps": "steps on the obstacle section",
     "section_reward_per_step": "reward per step on the obstacle section",
+    "tall_cleared": "tall boxes cleared",
+    "low_cleared": "low boxes cleared",
+    "flips_per_100m": "flips per 100 m",
+    "finish_steps": "steps to finish",
 }
 
 
@@ -77,8 +83,12 @@ def _budget(runs: list[dict[str, Any]]) -> str:
     return f"{own:.0f} (+{skills} skills = {own + skills:.0f})" if skills else f"{own:.0f}"
 
 
-def _cell(values: list[float] | np.ndarray, digits: int) -> str:
-    if np.asarray(values).shape[0] < 2:  # one run per task: no interval to give
+def _cell(scores: list[float | None] | np.ndarray, digits: int) -> str:
+    # A figure some runs do not have (no success: no time to finish) is left out; (seeds, tasks) arrays stay whole.
+    values = scores if isinstance(scores, np.ndarray) else np.array([v for v in scores if v is not None], dtype=float)
+    if values.size == 0:
+        return "-"
+    if values.shape[0] < 2:  # one run per task: no interval to give
         return f"{float(np.mean(values)):.{digits}f} (n=1, no CI)"
     point, low, high = aggregate(values)
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
@@ -102,7 +112,7 @@ def summary_table(experiment: Experiment, results: dict[str, list[dict[str, Any]
         cells = [
             arm.label,
             ",".join(str(r["seed"]) for r in runs),
-            str(arm.steps),
+            str(arm.steps) if arm.trains else "shipped",
             _budget(runs),
             f"{np.mean([r['wall_seconds'] for r in runs]):.0f}",
         ]
@@ -163,7 +173,7 @@ def plot_curves(
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    metrics = experiment.metrics
+    metrics = [m for m in experiment.metrics if m in EVAL_FIELDS]  # the figures evaluated during training
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.6), squeeze=False)
     for arm in experiment.arms:
         seeds = [r["seed"] for r in results.get(arm.name, [])]
@@ -185,7 +195,8 @@ def plot_curves(
         axis.set_xlabel(xlabel)
         axis.set_ylabel(f"{METRIC_NAMES.get(metric, metric)} (IQM over seeds)")
         axis.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    if axes[0][0].get_legend_handles_labels()[0]:
+        axes[0][0].legend(fontsize=7)
     fig.suptitle(experiment.title, fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -269,6 +280,28 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
             "",
             groups,
         ]
+    if "tall_cleared" in experiment.metrics:
+        parts += [
+            "",
+            "Per group (IQM over its runs, 95 % bootstrap interval stratified by arm):",
+            "",
+            group_figures_table(experiment, results),
+        ]
+    paired = paired_table(experiment, results)
+    if paired is not None:
+        parts += [
+            "",
+            "Success, paired by layout: each meta-controller group's mean minus another group's, over the same layouts "
+            "(95 % bootstrap interval resampling the layouts once for both and each side's runs):",
+            "",
+            paired,
+        ]
+    choices = choice_table(experiment, results)
+    if choices is not None:
+        parts += ["", "Where the trees run their last skill (share of low-level steps, by place):", "", choices[0]]
+        if figure:
+            png = plot_choices(choices[1], out / "choices.png", f"{experiment.name}: where each tree runs its last skill")
+            parts += ["", f"![skill choices]({png.name})"]
     ratios = ratio_table(experiment, results)
     if ratios is not None:
         parts += [

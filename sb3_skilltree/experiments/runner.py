@@ -31,14 +31,17 @@ from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, Lease, LeaseCallback
 from sb3_skilltree.experiments.training import (
-    EVAL_FIELDS,
     EvaluationCallback,
     ProgressCallback,
     RunContext,
     arm_setup,
+    course_section,
+    evaluate_actor,
     evaluation_rows,
+    run_figures,
     truncate_evaluations,
 )
+from sb3_skilltree.options import load_skill, read_low_level_steps
 
 RESULT = "result.json"
 
@@ -61,6 +64,8 @@ def arm_seeds(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None) -> 
     :param arm: the arm
     :param seeds: the seeds asked for explicitly (None: the defaults)
     """
+    if not arm.trains:  # a shipped skill is the same on every seed: one run
+        return [0]
     if seeds is not None:
         return list(seeds)
     return list(arm.seeds if arm.seeds is not None else experiment.seeds)
@@ -96,6 +101,13 @@ def _check_arm(experiment: Experiment, arm: Arm) -> None:
         raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(ALGORITHMS)}")
     check_int(f"{where}: steps", arm.steps)
     check_int(f"{where}: option_steps", arm.option_steps)
+    if not arm.trains:
+        if arm.is_meta:
+            raise ValueError(f"{where}: a shipped arm evaluates one skill; it cannot also pick from skills {list(arm.skills)}")
+        if not (PRETRAINED / f"{arm.shipped}.skill.pt").is_file():
+            raise ValueError(
+                f"{where}: no shipped skill {arm.shipped!r} ({PRETRAINED / f'{arm.shipped}.skill.pt'} is missing)"
+            )
     for kwargs in (arm.env_kwargs, arm.eval_kwargs):
         try:
             env = gym.make(arm.course, **kwargs)
@@ -103,14 +115,13 @@ def _check_arm(experiment: Experiment, arm: Arm) -> None:
             raise ValueError(f"{where}: bad course kwargs {kwargs}: {error}") from None
         n_actions = None if arm.is_meta else int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
         env.close()
+    if not arm.trains:
+        return
     _, _, kwargs = arm_setup(arm, n_actions, experiment.hyperparams_dir)
     if int(kwargs.get("learning_starts", 0)) >= arm.steps:
         raise ValueError(
             f"{where}: learning_starts={kwargs['learning_starts']} >= the budget of {arm.steps} steps: it would never learn"
         )
-    for name in arm.skills:
-        if not (PRETRAINED / f"{name}.skill.pt").is_file():
-            raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
 
 
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
@@ -235,6 +246,8 @@ def run_one(
     if (directory / RESULT).is_file():
         return json.loads((directory / RESULT).read_text())
     directory.mkdir(parents=True, exist_ok=True)
+    if not arm.trains:
+        return _evaluate_shipped(experiment, arm, directory, lease)
     th.set_num_threads(1)  # runs are parallel processes; small networks gain nothing from intra-op threads
     checkpoint = read_checkpoint(directory / "checkpoints")
     resume_state = dict(checkpoint.get("extra", {})) if checkpoint else None
@@ -256,7 +269,8 @@ def run_one(
         stop_requested=None if lease is None else lambda: lease.stop_requested,
         guard=None if lease is None else lease.check,
     )
-    rows = evaluation_rows(context.evaluate(model, experiment.final_episodes), model.num_timesteps, context.counter.steps)
+    stats, choices = context.evaluate(model, experiment.final_episodes, choices=True)
+    rows = evaluation_rows(stats, model.num_timesteps, context.counter.steps)
     result = {
         "experiment": experiment.name,
         "arm": asdict(arm),
@@ -265,12 +279,41 @@ def run_one(
         "low_level_steps": context.counter.steps,
         "skill_training_steps": skill_training_steps(arm),
         "wall_seconds": round(clock.wall_seconds(), 1),
-        "final": {key: float(np.mean([row[key] for row in rows])) for key in EVAL_FIELDS[3:]},
+        "final": run_figures(rows),
         "episodes": rows,
+        **({} if choices is None else {"choices": choices}),
     }
     if lease is not None:
         lease.check()
     _finish(directory, result)
+    return result
+
+
+def _evaluate_shipped(experiment: Experiment, arm: Arm, directory: Path, lease: Lease | None) -> dict[str, Any]:
+    """The run of a ``shipped`` arm: its skill's final evaluation only (its own training steps from the file)."""
+    th.set_num_threads(1)
+    path = PRETRAINED / f"{arm.shipped}.skill.pt"
+    env = gym.make(arm.course, **arm.eval_kwargs)
+    start = time.time()
+    stats, _ = evaluate_actor(load_skill(path), env, experiment.final_episodes, course_section(env))
+    env.close()
+    rows = evaluation_rows(stats, 0, read_low_level_steps(path))
+    result = {
+        "experiment": experiment.name,
+        "arm": asdict(arm),
+        "seed": 0,
+        "steps": arm.steps,
+        "low_level_steps": read_low_level_steps(path),
+        "skill_training_steps": 0,
+        "wall_seconds": round(time.time() - start, 1),
+        "final": run_figures(rows),
+        "episodes": rows,
+    }
+    if lease is not None:
+        lease.check()
+    temporary = directory / (RESULT + ".tmp")
+    temporary.write_text(json.dumps(result, indent=2))
+    os.replace(temporary, directory / RESULT)
     return result
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import csv
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +17,8 @@ from stable_baselines3.common.monitor import Monitor
 from tqdm.auto import tqdm
 
 from sb3_skilltree.callbacks import record_evaluation
-from sb3_skilltree.evaluation import EpisodeStats, evaluate, mean_figures
+from sb3_skilltree.evaluation import EpisodeStats, Observe, evaluate, mean_figures
+from sb3_skilltree.experiments.choices import ChoiceMap
 from sb3_skilltree.experiments.configs import Arm, arm_nodes
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training
@@ -139,26 +140,54 @@ class RunContext:
             kwargs["tensorboard_log"] = self.tensorboard_log
         return self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **kwargs)
 
-    def evaluate(self, model: BaseAlgorithm, episodes: int) -> list[EpisodeStats]:
+    def evaluate(
+        self, model: BaseAlgorithm, episodes: int, choices: bool = False
+    ) -> tuple[list[EpisodeStats], dict[str, dict[str, int]] | None]:
         """Deterministic episodes on the evaluation course (seeds ``EVAL_SEED, EVAL_SEED + 1, ...``).
 
         :param model: the model being trained (a meta-controller is evaluated as the whole tree, low level)
         :param episodes: number of episodes
+        :param choices: also count where a meta-controller's tree runs each skill (:class:`ChoiceMap`)
+        :return: the episodes, and the counts (None for a flat agent or without ``choices``)
         """
-        if self.options is None:
-            actor: BaseAlgorithm | Skill = model
-            reset, observe = None, None
-        else:
+        actor: BaseAlgorithm | Skill = model
+        if self.options is not None:
             # A Skill freezes what it wraps: give it a copy of the policy, the model keeps training.
             actor = Skill.from_options(copy.deepcopy(model.policy), self.options, "tree", max_steps=1_000_000)
+        return evaluate_actor(actor, self.eval_env, episodes, self.section, choices)
+
+
+def evaluate_actor(
+    actor: BaseAlgorithm | Skill,
+    env: gym.Env,
+    episodes: int,
+    section: tuple[float, float] | None = None,
+    choices: bool = False,
+) -> tuple[list[EpisodeStats], dict[str, dict[str, int]] | None]:
+    """Deterministic episodes of a model or a skill (a whole tree too) on seeds ``EVAL_SEED, EVAL_SEED + 1, ...``.
+
+    :param actor: an SB3 model or a skill
+    :param env: the evaluation course
+    :param episodes: number of episodes
+    :param section: the course's obstacle section (:func:`course_section`)
+    :param choices: also count where a tree runs each child (:class:`ChoiceMap`)
+    :return: the episodes, and the counts (None unless ``actor`` is a tree and ``choices`` is set)
+    """
+    reset: Callable[[], None] | None = None
+    observe: Observe | None = None
+    counts = None
+    if isinstance(actor, Skill):
+        if choices and actor.children:
+            counts = ChoiceMap(env, actor)
+            reset, observe = counts.start, counts.observe
+        else:
             reset, observe = actor.reset, actor.observe
 
-        def predict(obs: np.ndarray) -> np.ndarray:
-            return actor.predict(obs, deterministic=True)[0]
+    def predict(obs: np.ndarray) -> np.ndarray:
+        return actor.predict(obs, deterministic=True)[0]
 
-        return evaluate(
-            self.eval_env, predict, episodes, EVAL_SEED, on_episode_start=reset, section=self.section, observe=observe
-        )
+    stats = evaluate(env, predict, episodes, EVAL_SEED, on_episode_start=reset, section=section, observe=observe)
+    return stats, None if counts is None else counts.as_dict()
 
 
 def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_steps: int) -> list[dict[str, Any]]:
@@ -181,9 +210,33 @@ def evaluation_rows(stats: Sequence[EpisodeStats], timesteps: int, low_level_ste
             "section_steps": s.section_steps,
             "section_reward_per_step": s.section_reward_per_step,
             "length": s.length,
+            "tall_boxes": s.tall_boxes,
+            "tall_boxes_cleared": s.tall_boxes_cleared,
+            "low_boxes": s.low_boxes,
+            "low_boxes_cleared": s.low_boxes_cleared,
+            "distance": s.distance,
         }
         for i, s in enumerate(stats)
     ]
+
+
+def run_figures(rows: Sequence[dict[str, Any]]) -> dict[str, float | None]:
+    """A run's figures from its final evaluation's rows: the mean of each :data:`EVAL_FIELDS` figure, plus
+    ``tall_cleared`` and ``low_cleared`` (shares of all the episodes' tall and low boxes cleared; 0 without any),
+    ``flips_per_100m`` (flipped episodes per 100 m covered) and ``finish_steps`` (the mean length of the successful
+    episodes); these two are None when no metre was covered or no episode succeeded.
+
+    :param rows: :func:`evaluation_rows`
+    """
+    figures: dict[str, float | None] = {key: float(np.mean([row[key] for row in rows])) for key in EVAL_FIELDS[3:]}
+    for kind in ("tall", "low"):
+        boxes = sum(row[f"{kind}_boxes"] for row in rows)
+        figures[f"{kind}_cleared"] = sum(row[f"{kind}_boxes_cleared"] for row in rows) / boxes if boxes else 0.0
+    distance = sum(max(0.0, row["distance"]) for row in rows)
+    figures["flips_per_100m"] = 100.0 * sum(row["flipped"] for row in rows) / distance if distance > 0 else None
+    finished = [row["length"] for row in rows if row["success"]]
+    figures["finish_steps"] = float(np.mean(finished)) if finished else None
+    return figures
 
 
 def write_rows(path: Path, rows: Sequence[dict[str, Any]], mode: str = "a") -> None:
@@ -195,7 +248,7 @@ def write_rows(path: Path, rows: Sequence[dict[str, Any]], mode: str = "a") -> N
     """
     new = mode == "w" or not path.is_file()
     with open(path, mode, newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=EVAL_FIELDS)
+        writer = csv.DictWriter(file, fieldnames=EVAL_FIELDS, extrasaction="ignore")  # the box counts stay in result.json
         if new:
             writer.writeheader()
         writer.writerows(rows)
@@ -240,7 +293,7 @@ class EvaluationCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:
-            stats = self.context.evaluate(self.model, self.episodes)
+            stats, _ = self.context.evaluate(self.model, self.episodes)
             write_rows(self.path, evaluation_rows(stats, self.num_timesteps, self.context.counter.steps))
             record_evaluation(self.model, mean_figures(stats))
             self.next_eval += self.interval
