@@ -106,12 +106,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--version", action="version", version=f"sb3-skilltree {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
-    demo = commands.add_parser("demo", help="the main job: a DQN meta-controller over the shipped skills vs flat DDPG")
+    demo = commands.add_parser(
+        "demo", help="the main job: the shipped skill tree on Steps-v1 vs its skills alone and flat DDPG, by layout"
+    )
     demo.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
-    demo.add_argument("--seed", type=int, default=0, help="DQN seed")
-    demo.add_argument("--meta-steps", type=int, default=4000, help="DQN training meta-steps")
-    demo.add_argument("--option-steps", type=int, default=10, help="low-level steps per meta-step")
-    demo.add_argument("--episodes", type=int, default=20, help="evaluation episodes per controller")
+    demo.add_argument("--episodes", type=int, default=100, help="layouts per controller (default 100)")
     demo.add_argument("--no-figure", action="store_true", help="skip the PNG")
     demo.add_argument("--no-video", action="store_true", help="skip the clip (MP4 and GIF)")
     tree = commands.add_parser("train-tree", help="train a skill tree from its YAML spec, bottom-up, reusing trained nodes")
@@ -164,15 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "demo":
         from sb3_skilltree.demo import run_demo
 
-        run_demo(
-            args.out,
-            args.meta_steps,
-            args.option_steps,
-            args.episodes,
-            args.seed,
-            figure=not args.no_figure,
-            video=not args.no_video,
-        )
+        run_demo(args.out, args.episodes, figure=not args.no_figure, video=not args.no_video)
         return 0
     if args.command == "train-tree":
         import shlex

@@ -1,11 +1,13 @@
-"""The main job: shipped skills -> a DQN meta-controller on the steps course -> a comparison table and a PNG.
+"""The main job: the shipped skill tree on Steps-v1 against each of its skills alone and flat DDPG, paired by layout.
 
-``python -m sb3_skilltree demo`` (``make demo``) loads the walking and jumping skills shipped in
-``sb3_skilltree/pretrained/``, trains an SMDP-exact DQN meta-controller over them on ``SkillTree/CheetahSteps-v0``
-(randomised step heights), then evaluates the tree, each skill alone and the flat DDPG baselines on the same
-seeded layouts, prints the table and writes ``demo_out/demo.png`` (a filmstrip of the tree on the course and
-the skill it chose along the way), ``demo_out/demo.mp4`` and ``demo.gif`` (a clip of the tree naming the skill
-acting in each frame; the video extra and a GL backend) and ``demo_out/results.json``.
+``python -m sb3_skilltree demo`` (``make demo``) loads the tree shipped in ``sb3_skilltree/pretrained/``
+(``tree_v1``: a DQN over ``walk_v1`` and ``jump_v1``, trained by ``trees/steps_v1_tree.yml``), each of its skills and,
+when shipped, flat DDPG trained on the course at the tree's whole budget; evaluates them on the same seeded layouts
+of ``SkillTree/CheetahSteps-v1`` (a walker cannot clear its tall boxes; a jumper alone is too slow for its time
+limit); prints their figures and the tree's success margins over each, paired by layout; and writes
+``demo_out/demo.png`` (a filmstrip of the tree, the skill it ran along the course, and where it runs the jumper over
+all layouts), ``demo_out/demo.mp4`` and ``demo.gif`` (the video extra and a GL backend) and
+``demo_out/results.json``.
 """
 
 from __future__ import annotations
@@ -19,22 +21,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import DQN
-from stable_baselines3.common.monitor import Monitor
 
-from sb3_skilltree.common.paths import PRETRAINED, hyperparams_file
-from sb3_skilltree.evaluation import EpisodeStats, Predict, evaluate, format_summary_table, rollout, summarize
-from sb3_skilltree.hyperparams import algorithm_kwargs
-from sb3_skilltree.options import OptionsWrapper, Skill, load_skill, read_low_level_steps
-from sb3_skilltree.tree.build import LowLevelStepCounter, smdp_options
+from sb3_skilltree.common.paths import PRETRAINED
+from sb3_skilltree.evaluation import EpisodeStats, Predict, format_summary_table, rollout, summarize
+from sb3_skilltree.experiments.choices import PLACES
+from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS
+from sb3_skilltree.experiments.paired import paired_difference
+from sb3_skilltree.experiments.training import EVAL_SEED, evaluate_actor
+from sb3_skilltree.options import Skill, load_skill, read_low_level_steps
 from sb3_skilltree.video import record_video
 
-COURSE = "SkillTree/CheetahSteps-v0"
-SKILLS = ("walk", "jump")
-#: The course settings every shipped skill and baseline trained with (trees/v0_skills.yml); the
-#: meta-controller trains with them too. Evaluation uses the registered course as it is.
-TRAIN_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
-BASELINES = {"flat DDPG, equal budget": "flat_ddpg_steps", "flat DDPG, meta budget only": "flat_ddpg_steps_meta_budget"}
+COURSE = "SkillTree/CheetahSteps-v1"
+TREE = "tree_v1"
+SKILLS = ("walk_v1", "jump_v1")
+#: Flat DDPG on the course at the tree's whole budget (trees/steps_v1_flat.yml); its row is left out until shipped.
+BASELINE = "flat_ddpg_v1"
 
 
 def _load(name: str, pretrained: Path) -> Skill:
@@ -42,21 +43,6 @@ def _load(name: str, pretrained: Path) -> Skill:
     if not path.is_file():
         raise FileNotFoundError(f"{path} is missing: the shipped skills are made by the commands in docs/results.md")
     return load_skill(path)
-
-
-def train_meta_controller(
-    skills: list[Skill], meta_steps: int, option_steps: int, seed: int, progress_bar: bool
-) -> tuple[DQN, OptionsWrapper, int]:
-    """DQN over the skills on the steps course, with gamma^N targets (SMDPReplayBuffer).
-
-    :return: the model, its OptionsWrapper and the low-level steps it used
-    """
-    kwargs, _ = algorithm_kwargs(DQN, COURSE, hyperparams_file("dqn"))
-    counter = LowLevelStepCounter(gym.make(COURSE, **TRAIN_KWARGS))
-    options, kwargs = smdp_options(counter, skills, option_steps, kwargs)
-    model = DQN("MlpPolicy", Monitor(options), seed=seed, verbose=0, **kwargs)
-    model.learn(meta_steps, progress_bar=progress_bar)
-    return model, options, counter.steps
 
 
 def _predictor(skill: Skill) -> Predict:
@@ -68,13 +54,12 @@ def _predictor(skill: Skill) -> Predict:
     return predict
 
 
-def evaluate_tree(tree: Skill, episodes: int, seed: int) -> list[EpisodeStats]:
-    """The whole tree as one low-level controller on the raw course (same footing as a flat agent)."""
-    return evaluate(gym.make(COURSE), _predictor(tree), episodes, seed, on_episode_start=tree.reset, observe=tree.observe)
-
-
-def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
-    """A filmstrip of the tree on one seeded layout and the skill it ran at each x position."""
+def write_figure(
+    tree: Skill, path: Path, seed: int, place_counts: dict[str, dict[str, int]] | None = None, frames: int = 8
+) -> Path:
+    """A filmstrip of the tree on one seeded layout, the skill it ran at each x position and, given ``place_counts`` (a
+    :class:`~sb3_skilltree.experiments.choices.ChoiceMap`'s counts), the share of steps each place ran its last skill.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import matplotlib
 
@@ -98,8 +83,9 @@ def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
     xs = np.asarray(episode.x_positions)
     on_course = [i for i in range(len(episode.frames)) if i * 25 < len(xs) and xs[i * 25] <= course_end] or [0]
     picks = np.asarray(on_course)[np.linspace(0, len(on_course) - 1, num=min(frames, len(on_course))).astype(int)]
-    fig = plt.figure(figsize=(2.2 * len(picks), 5.2))
-    grid = fig.add_gridspec(2, len(picks), height_ratios=[1.3, 1])
+    rows = 3 if place_counts else 2
+    fig = plt.figure(figsize=(2.2 * len(picks), 7.6 if place_counts else 5.2))
+    grid = fig.add_gridspec(rows, len(picks), height_ratios=[1.3, 1, 1][:rows])
     for column, index in enumerate(picks):
         axis = fig.add_subplot(grid[0, column])
         axis.imshow(episode.frames[index])
@@ -120,6 +106,15 @@ def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
         f"success={episode.success}, flipped={episode.flipped}",
         fontsize=9,
     )
+    if place_counts:
+        bars = fig.add_subplot(grid[2, :])
+        last = names[-1]
+        places = [p for p in PLACES if sum(place_counts[p].values())]
+        shares = [place_counts[p][last] / sum(place_counts[p].values()) for p in places]
+        bars.bar(places, shares, color="tab:red", alpha=0.7)
+        bars.set_ylim(0, 1)
+        bars.set_ylabel(f"share run by {last}", fontsize=8)
+        bars.set_title("over all the evaluation layouts: by distance from the nose to the next tall box", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
@@ -129,76 +124,73 @@ def write_figure(tree: Skill, path: Path, seed: int, frames: int = 8) -> Path:
 
 def run_demo(
     out: str | Path = "demo_out",
-    meta_steps: int = 4000,
-    option_steps: int = 10,
-    episodes: int = 20,
-    seed: int = 0,
+    episodes: int = 100,
     pretrained: str | Path = PRETRAINED,
-    progress_bar: bool = True,
     figure: bool = True,
     video: bool = True,
 ) -> dict[str, Any]:
-    """Train the meta-controller over the shipped skills and compare it with the flat baselines.
+    """Evaluate the shipped tree, its skills alone and flat DDPG on the same layouts; print and save the comparison.
 
     :param out: output folder
-    :param meta_steps: DQN training meta-steps
-    :param option_steps: low-level steps per meta-step
-    :param episodes: evaluation episodes per controller (seeds 10000, 10001, ...)
-    :param seed: DQN seed
-    :param pretrained: folder with ``walk``/``jump``/baseline ``.skill.pt`` files
-    :param progress_bar: show the training progress bar
+    :param episodes: layouts per controller (reset seeds 10000, 10001, ...)
+    :param pretrained: folder with the ``tree_v1``, ``walk_v1``, ``jump_v1`` (and ``flat_ddpg_v1``) skill files
     :param figure: write the PNG (needs an offscreen GL backend and matplotlib)
     :param video: write the clip (needs an offscreen GL backend and the video extra)
     :return: the results (also written to ``out/results.json``)
     """
     out, pretrained = Path(out), Path(pretrained)
-    th.manual_seed(seed)
     th.set_num_threads(1)  # small networks, one sample at a time: extra intra-op threads only add overhead
-    skills = [_load(name, pretrained) for name in SKILLS]
     start = time.time()
-    model, options, meta_low_level = train_meta_controller(skills, meta_steps, option_steps, seed, progress_bar)
-    train_seconds = time.time() - start
-    tree = Skill.from_options(model, options, "steps_tree", max_steps=1000)
-    skill_budget = sum(read_low_level_steps(pretrained / f"{name}.skill.pt") for name in SKILLS)
-
-    eval_env = gym.make(COURSE)
-    rows = {f"skill tree (DQN over {', '.join(SKILLS)})": summarize(evaluate_tree(tree, episodes, 10_000))}
-    budgets = {next(iter(rows)): {"with_skills": skill_budget + meta_low_level, "meta_only": meta_low_level}}
-    for label, name in BASELINES.items():
-        path = pretrained / f"{name}.skill.pt"
-        if path.is_file():
-            baseline = load_skill(path)
-            rows[label] = summarize(evaluate(eval_env, _predictor(baseline), episodes, 10_000))
-            budgets[label] = {"low_level_steps": read_low_level_steps(path)}
-    for skill in skills:
-        rows[f"{skill.name} skill alone"] = summarize(evaluate(eval_env, _predictor(skill), episodes, 10_000))
+    tree = _load(TREE, pretrained)
+    controllers = {f"skill tree ({TREE}: DQN over {', '.join(SKILLS)})": tree}
+    controllers.update({f"{name} alone": _load(name, pretrained) for name in SKILLS})
+    budgets = {next(iter(controllers)): V1_SKILL_CHAIN_STEPS + read_low_level_steps(pretrained / f"{TREE}.skill.pt")}
+    if (pretrained / f"{BASELINE}.skill.pt").is_file():
+        label = "flat DDPG (whole budget)"
+        controllers[label] = _load(BASELINE, pretrained)
+        budgets[label] = read_low_level_steps(pretrained / f"{BASELINE}.skill.pt")
+    env = gym.make(COURSE)
+    episodes_of: dict[str, list[EpisodeStats]] = {}
+    choices = None
+    for label, controller in controllers.items():
+        episodes_of[label], counted = evaluate_actor(controller, env, episodes, choices=controller is tree)
+        choices = counted if counted is not None else choices
+    rows = {label: summarize(stats) for label, stats in episodes_of.items()}
     table = format_summary_table(rows, episodes)
+    tree_label, successes = next(iter(controllers)), {k: [[float(e.success) for e in v]] for k, v in episodes_of.items()}
+    margins = {
+        label: paired_difference(np.array(successes[tree_label]), np.array(successes[label]))
+        for label in controllers
+        if label != tree_label
+    }
+    seconds = time.time() - start
     results = {
         "course": COURSE,
-        "meta_steps": meta_steps,
-        "option_steps": option_steps,
-        "seed": seed,
-        "meta_low_level_steps": meta_low_level,
-        "meta_train_seconds": round(train_seconds, 1),
-        "budgets": budgets,
+        "layouts": [EVAL_SEED, EVAL_SEED + episodes - 1],
         "summary": rows,
+        "success_margins": margins,
+        "budgets": budgets,
+        "choices": choices,
+        "evaluate_seconds": round(seconds, 1),
         "table": table,
     }
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     (out / "results.md").write_text(table + "\n")
     print(table)
-    print(f"meta-controller: {meta_steps} meta-steps = {meta_low_level} low-level steps in {train_seconds:.0f} s")
-    for label, budget in budgets.items():
-        print(f"  budget of {label}: {budget}")
+    print(f"\nthe tree's success minus each other's, paired by layout (95 % bootstrap interval over the {episodes} layouts):")
+    for label, (point, low, high) in margins.items():
+        print(f"  vs {label}: {point:+.2f} [{low:+.2f}, {high:+.2f}]")
+    print("low-level training steps: " + ", ".join(f"{label} {steps:,}" for label, steps in budgets.items()))
+    print(f"  (the tree's: its skills' whole training chain, trees/steps_v1.yml, plus its meta-controller's); {seconds:.0f} s")
     if figure:
         try:
-            print(f"figure -> {write_figure(tree, out / 'demo.png', seed=10_000)}")
+            print(f"figure -> {write_figure(tree, out / 'demo.png', seed=EVAL_SEED, place_counts=choices)}")
         except Exception as error:  # no GL backend: the table stands on its own
             print(f"could not render the figure ({type(error).__name__}: {error}); set MUJOCO_GL=egl or osmesa")
     if video:
         try:
-            clip = record_video(tree, COURSE, out / "demo.mp4", seed=10_000, max_steps=250, width=320, height=240)
+            clip = record_video(tree, COURSE, out / "demo.mp4", seed=EVAL_SEED, max_steps=200, width=320, height=240)
             print(f"clip -> {clip.mp4} and {clip.gif}")
         except (ImportError, RuntimeError, OSError) as error:  # no video extra or no GL: the table stands on its own
             print(f"no clip: {error}")

@@ -17,6 +17,7 @@ from sb3_skilltree.common.bootstrap import bootstrap_ci
 from sb3_skilltree.common.checks import check_int
 
 __all__ = [
+    "FIGURES",
     "TALL_BOX_HEIGHT",
     "EpisodeStats",
     "bootstrap_ci",
@@ -196,33 +197,62 @@ def mean_figures(stats: Sequence[EpisodeStats]) -> dict[str, float]:
     }
 
 
+def _ratio_of_sums(
+    numerators: Sequence[float], denominators: Sequence[float], scale: float = 1.0, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """``scale * sum(numerators) / sum(denominators)`` with a 95 % bootstrap interval resampling the episodes
+    (NaN when the denominators sum to 0)."""
+    n, d = np.asarray(numerators, dtype=float), np.asarray(denominators, dtype=float)
+    if d.sum() <= 0:
+        return (float("nan"),) * 3
+    index = np.random.default_rng(seed).integers(0, n.size, size=(resamples, n.size))
+    totals = d[index].sum(axis=1)
+    ratios = n[index].sum(axis=1) / np.where(totals > 0, totals, np.nan)
+    low, high = np.nanquantile(ratios, [0.025, 0.975])
+    return scale * float(n.sum() / d.sum()), scale * float(low), scale * float(high)
+
+
+#: The figures of :func:`summarize`, in table order.
+FIGURES = ("success", "tall boxes cleared", "low boxes cleared", "flips", "flips per 100 m", "steps to finish", "return")
+
+
 def summarize(stats: Sequence[EpisodeStats]) -> dict[str, tuple[float, float, float]]:
-    """Mean and 95 % bootstrap CI of return, obstacles cleared, success rate and flip rate.
+    """Each of :data:`FIGURES` as ``(value, ci_low, ci_high)``, 95 % bootstrap intervals over the episodes.
+
+    ``success``, ``flips`` (flipped episodes) and ``return`` are means; the box figures are the shares of all the
+    episodes' tall and low boxes cleared (NaN on courses without them); ``flips per 100 m`` is flipped episodes per
+    100 m covered; ``steps to finish`` the mean length of the successful episodes (NaN without any).
 
     :param stats: evaluation episodes
-    :return: ``{metric: (mean, ci_low, ci_high)}``
+    :return: ``{figure: (value, ci_low, ci_high)}``
     """
-    columns = {
-        "return": [s.episode_return for s in stats],
-        "obstacles_cleared": [float(s.obstacles_cleared) for s in stats],
-        "success_rate": [float(s.success) for s in stats],
-        "flip_rate": [float(s.flipped) for s in stats],
+
+    def mean(values: list[float]) -> tuple[float, float, float]:
+        return (float(np.mean(values)), *bootstrap_ci(values)) if values else (float("nan"),) * 3
+
+    return {
+        "success": mean([float(s.success) for s in stats]),
+        "tall boxes cleared": _ratio_of_sums([s.tall_boxes_cleared for s in stats], [s.tall_boxes for s in stats]),
+        "low boxes cleared": _ratio_of_sums([s.low_boxes_cleared for s in stats], [s.low_boxes for s in stats]),
+        "flips": mean([float(s.flipped) for s in stats]),
+        "flips per 100 m": _ratio_of_sums([s.flipped for s in stats], [max(0.0, s.distance) for s in stats], 100.0),
+        "steps to finish": mean([float(s.length) for s in stats if s.success]),
+        "return": mean([s.episode_return for s in stats]),
     }
-    return {name: (float(np.mean(values)), *bootstrap_ci(values)) for name, values in columns.items()}
 
 
 def format_summary_table(rows: dict[str, dict[str, tuple[float, float, float]]], episodes: int) -> str:
-    """A markdown table: one row per controller, ``mean [95 % CI]`` per metric.
+    """A markdown table: one row per controller, ``value [95 % CI]`` per figure of :func:`summarize` (``-`` for NaN).
 
     :param rows: ``{controller name: summarize(...)}``
     :param episodes: episodes per controller (for the header)
     """
-    metrics = ("return", "obstacles_cleared", "success_rate", "flip_rate")
-    lines = [
-        f"| controller ({episodes} episodes) | " + " | ".join(f"{m} mean [95% CI]" for m in metrics) + " |",
-        "|---|" + "---|" * len(metrics),
-    ]
+    lines = [f"| controller ({episodes} layouts) | " + " | ".join(FIGURES) + " |", "|---|" + "---|" * len(FIGURES)]
     for name, summary in rows.items():
-        cells = [f"{summary[m][0]:.2f} [{summary[m][1]:.2f}, {summary[m][2]:.2f}]" for m in metrics]
+        cells = []
+        for figure in FIGURES:
+            value, low, high = summary[figure]
+            digits = 1 if figure in ("steps to finish", "return") else 2
+            cells.append("-" if np.isnan(value) else f"{value:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -2,60 +2,76 @@ import json
 
 import gymnasium as gym
 import pytest
-from stable_baselines3 import DDPG
+from stable_baselines3 import DDPG, DQN
 
 from sb3_skilltree.demo import COURSE, run_demo
-from sb3_skilltree.options import Skill, save_skill
+from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS
+from sb3_skilltree.options import OptionsWrapper, Skill, save_skill
 from tests.course_helpers import needs_gl
 
 
-def _tiny_skill(name: str, steps: int, path) -> None:
+def _tiny_skill(name: str, steps: int, path) -> Skill:
     model = DDPG("MlpPolicy", gym.make(COURSE), policy_kwargs={"net_arch": [8]}, learning_starts=10, seed=1)
     model.learn(20)
-    save_skill(Skill(model, name, 10), path / f"{name}.skill.pt", steps=steps, low_level_steps=steps)
+    skill = Skill(model, name, 10)
+    save_skill(skill, path / f"{name}.skill.pt", steps=steps, low_level_steps=steps)
+    return skill
 
 
-def test_demo_end_to_end_with_tiny_skills(tmp_path):
+def _tiny_pretrained(tmp_path, flat: bool = True):
+    """Untrained-ish walk_v1/jump_v1, a DQN tree over them (tree_v1) and, with ``flat``, flat_ddpg_v1."""
     pretrained = tmp_path / "pretrained"
     pretrained.mkdir()
-    for name, steps in (("walk", 100), ("jump", 50), ("flat_ddpg_steps", 300), ("flat_ddpg_steps_meta_budget", 40)):
-        _tiny_skill(name, steps, pretrained)
-    results = run_demo(
-        tmp_path / "out", meta_steps=20, episodes=2, pretrained=pretrained, progress_bar=False, figure=False, video=False
+    skills = [_tiny_skill("walk_v1", 100, pretrained), _tiny_skill("jump_v1", 50, pretrained)]
+    options = OptionsWrapper(gym.make(COURSE), skills, option_steps=5)
+    dqn = DQN("MlpPolicy", options, policy_kwargs={"net_arch": [8]}, seed=0)
+    save_skill(
+        Skill.from_options(dqn, options, "tree_v1", max_steps=1000), pretrained / "tree_v1.skill.pt", low_level_steps=70
     )
-    assert set(results["summary"]) == {
-        "skill tree (DQN over walk, jump)",
-        "flat DDPG, equal budget",
-        "flat DDPG, meta budget only",
-        "walk skill alone",
-        "jump skill alone",
-    }
-    tree_budget = results["budgets"]["skill tree (DQN over walk, jump)"]
-    assert tree_budget["with_skills"] == 150 + results["meta_low_level_steps"] and 0 < results["meta_low_level_steps"] <= 200
-    assert results["budgets"]["flat DDPG, equal budget"] == {"low_level_steps": 300}
+    if flat:
+        _tiny_skill("flat_ddpg_v1", 300, pretrained)
+    return pretrained
+
+
+def test_demo_end_to_end_with_tiny_skills(tmp_path, capsys):
+    pretrained = _tiny_pretrained(tmp_path)
+    results = run_demo(tmp_path / "out", episodes=3, pretrained=pretrained, figure=False, video=False)
+    tree = "skill tree (tree_v1: DQN over walk_v1, jump_v1)"
+    assert list(results["summary"]) == [tree, "walk_v1 alone", "jump_v1 alone", "flat DDPG (whole budget)"]
+    assert results["budgets"] == {tree: V1_SKILL_CHAIN_STEPS + 70, "flat DDPG (whole budget)": 300}
+    assert set(results["success_margins"]) == {"walk_v1 alone", "jump_v1 alone", "flat DDPG (whole budget)"}
+    assert results["layouts"] == [10_000, 10_002]
+    assert sum(sum(by_child.values()) for by_child in results["choices"].values()) > 0  # the tree's steps, by place
     assert json.loads((tmp_path / "out" / "results.json").read_text())["table"] == results["table"]
-    assert "obstacles_cleared mean [95% CI]" in results["table"]
+    out = capsys.readouterr().out
+    assert "| success | tall boxes cleared |" in out and "paired by layout" in out and "vs jump_v1 alone: " in out
+
+
+def test_demo_leaves_out_flat_ddpg_until_it_is_shipped(tmp_path):
+    results = run_demo(
+        tmp_path / "out", episodes=1, pretrained=_tiny_pretrained(tmp_path, flat=False), figure=False, video=False
+    )
+    assert "flat DDPG (whole budget)" not in results["summary"] and len(results["success_margins"]) == 2
+
+
+def test_demo_names_a_missing_skill_file(tmp_path):
+    pretrained = _tiny_pretrained(tmp_path)
+    (pretrained / "jump_v1.skill.pt").unlink()
+    with pytest.raises(FileNotFoundError, match=r"jump_v1\.skill\.pt is missing"):
+        run_demo(tmp_path / "out", episodes=1, pretrained=pretrained, figure=False, video=False)
 
 
 @needs_gl
 def test_demo_figure_and_clip(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    for name in ("walk", "jump"):
-        _tiny_skill(name, 10, pretrained)
-    run_demo(tmp_path / "out", meta_steps=5, episodes=1, pretrained=pretrained, progress_bar=False, figure=True)
+    run_demo(tmp_path / "out", episodes=1, pretrained=_tiny_pretrained(tmp_path, flat=False), figure=True)
     assert (tmp_path / "out" / "demo.png").stat().st_size > 10_000
     assert (tmp_path / "out" / "demo.mp4").stat().st_size > 0 and (tmp_path / "out" / "demo.gif").stat().st_size > 0
 
 
 def test_demo_without_the_video_extra_still_prints_its_table(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(__import__("sys").modules, "imageio_ffmpeg", None)
-    pretrained = tmp_path / "pretrained"
-    pretrained.mkdir()
-    for name in ("walk", "jump"):
-        _tiny_skill(name, 10, pretrained)
-    run_demo(tmp_path / "out", meta_steps=5, episodes=1, pretrained=pretrained, progress_bar=False, figure=False)
+    run_demo(tmp_path / "out", episodes=1, pretrained=_tiny_pretrained(tmp_path, flat=False), figure=False)
     out = capsys.readouterr().out
-    assert "walk skill alone" in out and "no clip: recording needs the video extra" in out
+    assert "walk_v1 alone" in out and "no clip: recording needs the video extra" in out
     assert not list((tmp_path / "out").glob("demo.*"))

@@ -47,11 +47,25 @@ def test_bootstrap_ci_is_the_common_one():
 
 
 def test_summary_table():
-    stats = [EpisodeStats(10.0, 2, True, False, 100), EpisodeStats(0.0, 0, False, True, 50)]
+    stats = [
+        EpisodeStats(
+            10.0, 4, True, False, 100, tall_boxes=2, tall_boxes_cleared=2, low_boxes=2, low_boxes_cleared=2, distance=40
+        ),
+        EpisodeStats(
+            0.0, 1, False, True, 50, tall_boxes=2, tall_boxes_cleared=0, low_boxes=2, low_boxes_cleared=1, distance=10
+        ),
+    ]
     summary = summarize(stats)
-    assert summary["success_rate"][0] == 0.5 and summary["flip_rate"][0] == 0.5 and summary["obstacles_cleared"][0] == 1.0
+    assert summary["success"][0] == 0.5 and summary["flips"][0] == 0.5 and summary["return"][0] == 5.0
+    assert summary["tall boxes cleared"][0] == 0.5 and summary["low boxes cleared"][0] == 0.75
+    assert summary["flips per 100 m"][0] == pytest.approx(2.0)  # one flip in 50 m
+    assert summary["steps to finish"] == (100.0, 100.0, 100.0)  # the one success
     table = format_summary_table({"tree": summary}, episodes=2)
-    assert "| tree | 5.00 [" in table and "(2 episodes)" in table
+    assert "| tree | 0.50 [" in table and "(2 layouts)" in table
+    flat = summarize([EpisodeStats(1.0, 0, False, False, 10)])  # no boxes, no success: those figures are dashes
+    assert "| walk | 0.00 [0.00, 0.00] | - | - | 0.00 [0.00, 0.00] | - | - | 1.0 [1.0, 1.0] |" in format_summary_table(
+        {"walk": flat}, 1
+    )
 
 
 def test_rollout_counts_tall_and_low_boxes_and_the_distance():

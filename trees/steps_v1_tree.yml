@@ -3,7 +3,7 @@
 #   python -m sb3_skilltree train-tree trees/steps_v1_tree.yml --out runs/trees/steps_v1_tree --eval-episodes 20
 name: steps_v1_tree
 description: a meta-controller over walk_v1 and jump_v1 with termination conditions, on SkillTree/CheetahSteps-v1
-roots: [tree, tree_task, tree_obstacles, tree_task_obstacles, tree_task_obstacles_s1, tree_task_obstacles_s2]
+roots: [tree, tree_task, tree_obstacles, tree_v1, tree_v1_meta1, tree_v1_meta2]
 nodes:
   walk: {pretrained: walk_v1, max_steps: 200, termination: {name: obstacle_within, distance: 3.5, min_height: 0.4}}
   jump: {pretrained: jump_v1, max_steps: 200, termination: {name: past_obstacle, distance: 1.5, min_height: 0.4}}
@@ -41,7 +41,7 @@ nodes:
     max_steps: 1000
     steps: 20000
     seed: 0
-  tree_task_obstacles:
+  tree_v1:
     algorithm: dqn
     children: [walk, jump]
     course: SkillTree/CheetahSteps-v1
@@ -53,7 +53,7 @@ nodes:
     max_steps: 1000
     steps: 20000
     seed: 0
-  tree_task_obstacles_s1:
+  tree_v1_meta1:
     algorithm: dqn
     children: [walk, jump]
     course: SkillTree/CheetahSteps-v1
@@ -65,7 +65,7 @@ nodes:
     max_steps: 1000
     steps: 20000
     seed: 1
-  tree_task_obstacles_s2:
+  tree_v1_meta2:
     algorithm: dqn
     children: [walk, jump]
     course: SkillTree/CheetahSteps-v1

@@ -354,8 +354,11 @@ V1_SKILL_KWARGS = (
     {"max_steps": 200, "termination": {"name": "obstacle_within", "distance": 3.5, "min_height": 0.4}},
     {"max_steps": 200, "termination": {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}},
 )
-#: The v1 tree's whole budget, rounded up: every node under trees/steps_v1.yml's walk_v1 and jump_v1 (1,175,212
-#: low-level steps on seed 0, the run-ups of start_from included) plus its meta-controller's (~275k-285k).
+#: Low-level steps of every node under trees/steps_v1.yml's walk_v1 and jump_v1 on seed 0, the run-ups of start_from
+#: included: walk 80,000 + walk_v1 220,000 + walk_low 100,000 + jump_window 283,823 + jump_long_boxes 294,716 +
+#: jump_v1 196,673 (the skill files record only their own node's).
+V1_SKILL_CHAIN_STEPS = 1_175_212
+#: The v1 tree's whole budget, rounded up: its skills' chain plus its meta-controller's ~275k-285k low-level steps.
 V1_WHOLE_BUDGET = 1_450_000
 #: Name suffixes of the shipped v1 skill pairs (skill seed 0 is ``walk_v1``/``jump_v1``).
 V1_SKILL_SEEDS = ("",)
