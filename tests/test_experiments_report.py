@@ -35,6 +35,8 @@ def test_ratio_table_waits_for_runs_and_skips_experiments_without_a_tree():
     table = ratio_table(get_experiment("steps_tall"), fake_results(tree=[1.0]))
     assert table is not None and table.splitlines()[2].endswith("| 1 / 0 | - | - |")
     assert ratio_table(get_experiment("walk"), fake_results(ddpg=[1.0], naf=[1.0])) is None
+    # Options that end on conditions have no budget before training: steps_v1 is compared by paired_table instead.
+    assert ratio_table(get_experiment("steps_v1"), fake_results(tree=[1.0], ddpg_equal=[0.5], jump_alone=[0.2])) is None
 
 
 def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():

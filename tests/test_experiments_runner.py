@@ -237,6 +237,16 @@ def test_explicit_seeds_apply_to_every_arm():
     assert steps.with_steps(10_000).arm("ddpg_equal").steps == 150_000
 
 
+def test_the_v1_tree_counts_its_skills_whole_chain():
+    from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS, V1_WHOLE_BUDGET, skill_training_steps
+
+    v1 = get_experiment("steps_v1")
+    tree = v1.arm("tree")
+    assert skill_training_steps(tree) == V1_SKILL_CHAIN_STEPS  # not the 416,673 the two files record themselves
+    assert skill_training_steps(replace(tree, skill_steps=None)) == 220_000 + 196_673
+    assert not tree.fixed_clock and v1.arm("ddpg_equal").steps == V1_WHOLE_BUDGET > V1_SKILL_CHAIN_STEPS + 270_000
+
+
 def test_every_equal_budget_arm_gets_its_meta_arms_whole_budget():
     from sb3_skilltree.experiments.configs import skill_training_steps
 

@@ -1,4 +1,4 @@
-"""The paper's experiments: ``python -m sb3_skilltree.experiments walk|slope|jump|steps``."""
+"""The paper's experiments and the v1 comparison: ``python -m sb3_skilltree.experiments NAME`` (``list`` names them)."""
 
 from sb3_skilltree.experiments.aggregate import aggregate, iqm, stratified_bootstrap_ci
 from sb3_skilltree.experiments.configs import EXPERIMENTS, Arm, Experiment, get_experiment

@@ -6,6 +6,7 @@ Examples::
     python -m sb3_skilltree.experiments walk                      # default seeds and budget, one process per core
     python -m sb3_skilltree.experiments jump --arms ddpg_dense naf_dense --seeds 0 1 2 --steps 50000
     python -m sb3_skilltree.experiments steps --report-only
+    python -m sb3_skilltree.experiments steps_v1 --arms tree jump_alone walk_alone   # 10 meta seeds, skills shipped
     python -m sb3_skilltree.experiments walk --backend ray --address auto   # on a Ray cluster (docs/scaling.md)
 
 Rerunning a command skips finished runs and resumes interrupted ones (Ctrl-C or SIGTERM checkpoint first).

@@ -51,6 +51,8 @@ class Arm:
     :param node_kwargs: more keys of the arm's tree node (a meta-controller's ``include_last_skill``,
         ``observation_extras``), validated as a spec's are
     :param skill_kwargs: per shipped skill, more keys of its pretrained node (``termination``, ``max_steps``)
+    :param skill_steps: the low-level steps the arm's skills cost, when their files' own counts leave some out (a skill
+        fine-tuned from others records only its last node's); None: the files' counts
     :param shipped: a shipped skill evaluated as it is, not trained (``algorithm`` and ``steps`` then say how it was
         trained, for the tables); such an arm has one seed's run, whatever the seed
     """
@@ -70,12 +72,19 @@ class Arm:
     budget_of: str | None = None
     node_kwargs: dict[str, Any] = field(default_factory=dict)
     skill_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    skill_steps: int | None = None
     shipped: str | None = None
 
     @property
     def is_meta(self) -> bool:
         """Whether this arm is a meta-controller over shipped skills."""
         return bool(self.skills)
+
+    @property
+    def fixed_clock(self) -> bool:
+        """Whether every option runs ``option_steps`` low-level steps (no skill ends on a termination condition), so
+        that :func:`whole_budget` is known before training."""
+        return not any("termination" in kwargs for kwargs in self.skill_kwargs.values())
 
     @property
     def trains(self) -> bool:
@@ -184,8 +193,10 @@ def whole_budget(arm: Arm) -> int:
 def skill_training_steps(arm: Arm) -> int:
     """Low-level steps the arm's shipped skills were trained for (their files' metadata; 0 for a flat arm).
 
-    :param arm: the arm
+    :param arm: the arm (its ``skill_steps`` when set)
     """
+    if arm.skill_steps is not None:
+        return arm.skill_steps
     return sum(read_low_level_steps(pretrained_skill(name)) for name in arm.skills)
 
 
@@ -379,6 +390,7 @@ def _steps_v1() -> Experiment:
             group="tree",
             node_kwargs={"include_last_skill": True, "observation_extras": ["next_obstacle_distance", "next_obstacle_height"]},
             skill_kwargs=dict(zip(skills, V1_SKILL_KWARGS, strict=True)),
+            skill_steps=V1_SKILL_CHAIN_STEPS,
         )
 
     def alone(role: str, suffix: str) -> Arm:

@@ -225,10 +225,11 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
 
     :param experiment: the experiment
     :param results: :func:`load_results`
-    :return: None unless the experiment has a meta arm, a flat arm and a count or rate metric
+    :return: None unless the experiment has a meta arm on a fixed clock, a flat arm that trains and a count or rate metric
     """
-    metas = [arm for arm in experiment.arms if arm.is_meta]
-    flats = [arm for arm in experiment.arms if not arm.is_meta]
+    # Budgets known before training only: options on a fixed clock, flat arms that train (paired_table covers the rest).
+    metas = [arm for arm in experiment.arms if arm.is_meta and arm.fixed_clock]
+    flats = [arm for arm in experiment.arms if not arm.is_meta and arm.trains]
     metrics = [m for m in experiment.metrics if m in RATIO_METRICS]
     if not metas or not flats or not metrics:
         return None
