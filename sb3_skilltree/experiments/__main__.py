@@ -7,6 +7,7 @@ Examples::
     python -m sb3_skilltree.experiments jump --arms ddpg_dense naf_dense --seeds 0 1 2 --steps 50000
     python -m sb3_skilltree.experiments steps --report-only
     python -m sb3_skilltree.experiments steps_v1 --arms tree jump_alone walk_alone   # 10 meta seeds, skills shipped
+    python -m sb3_skilltree.experiments steps_v1 --export ddpg_equal 0 sb3_skilltree/pretrained/flat_ddpg_v1.skill.pt
     python -m sb3_skilltree.experiments walk --backend ray --address auto   # on a Ray cluster (docs/scaling.md)
 
 Rerunning a command skips finished runs and resumes interrupted ones (Ctrl-C or SIGTERM checkpoint first).
@@ -24,6 +25,7 @@ from sb3_skilltree.callbacks import check_tensorboard_log
 from sb3_skilltree.checkpoint import TrainingInterrupted
 from sb3_skilltree.common.checks import check_int, check_number
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
+from sb3_skilltree.experiments.export import export_run_skill
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.launch import BACKENDS, run_experiment
 from sb3_skilltree.experiments.lease import check_lease_times
@@ -47,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--checkpoint-freq", type=int, default=5000, help="low-level steps between checkpoints")
     parser.add_argument("--hyperparams-dir", help="folder of <algorithm>.yml zoo files (default: zoo_hyperparams/)")
     parser.add_argument("--report-only", action="store_true", help="only write the report from finished runs")
+    parser.add_argument(
+        "--export",
+        nargs=3,
+        metavar=("ARM", "SEED", "FILE"),
+        help="only save a finished flat run's model as a skill file (e.g. ddpg_equal 0 flat_ddpg_v1.skill.pt)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--backend", choices=BACKENDS, default="local", help="local processes (default) or Ray tasks")
     parser.add_argument("--address", default="auto", help="(ray) the cluster: auto, or HOST:PORT of its head node")
@@ -102,6 +110,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TypeError, ValueError, ImportError, ConnectionError, HyperparameterError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    if args.export is not None:
+        arm, seed, path = args.export
+        try:
+            print(f"exported -> {export_run_skill(experiment, arm, int(seed), args.runs_dir, path)}")
+        except ValueError as error:  # an unknown or unfinished arm, a seed that is not an integer
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        return 0
     if not args.report_only:
         try:
             run_experiment(
