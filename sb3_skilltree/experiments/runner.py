@@ -101,13 +101,11 @@ def _check_arm(experiment: Experiment, arm: Arm) -> None:
         raise ValueError(f"{where}: unknown algorithm {arm.algorithm!r}; allowed: {sorted(ALGORITHMS)}")
     check_int(f"{where}: steps", arm.steps)
     check_int(f"{where}: option_steps", arm.option_steps)
-    if not arm.trains:
-        if arm.is_meta:
-            raise ValueError(f"{where}: a shipped arm evaluates one skill; it cannot also pick from skills {list(arm.skills)}")
-        if not (PRETRAINED / f"{arm.shipped}.skill.pt").is_file():
-            raise ValueError(
-                f"{where}: no shipped skill {arm.shipped!r} ({PRETRAINED / f'{arm.shipped}.skill.pt'} is missing)"
-            )
+    if not arm.trains and arm.is_meta:
+        raise ValueError(f"{where}: a shipped arm evaluates one skill; it cannot also pick from skills {list(arm.skills)}")
+    for name in arm.skills if arm.trains else (arm.shipped,):
+        if not (PRETRAINED / f"{name}.skill.pt").is_file():
+            raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
     for kwargs in (arm.env_kwargs, arm.eval_kwargs):
         try:
             env = gym.make(arm.course, **kwargs)
