@@ -107,7 +107,8 @@ def summary_table(experiment: Experiment, results: dict[str, list[dict[str, Any]
     for arm in experiment.arms:
         runs = results.get(arm.name, [])
         if not runs:
-            lines.append(f"| {arm.label} | 0 | {arm.steps} | - | - |" + " - |" * len(experiment.metrics))
+            steps = arm.steps if arm.trains else "shipped"
+            lines.append(f"| {arm.label} | 0 | {steps} | - | - |" + " - |" * len(experiment.metrics))
             continue
         cells = [
             arm.label,
