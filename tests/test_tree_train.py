@@ -16,6 +16,7 @@ from sb3_skilltree.checkpoint import read_checkpoint
 from sb3_skilltree.common import paths
 from sb3_skilltree.options import load_skill, read_skill_metadata
 from sb3_skilltree.options.terminations import AfterSteps, ObstacleWithin
+from sb3_skilltree.options.training_chain import read_training_chain, training_chain
 from sb3_skilltree.tree import train as train_module
 from sb3_skilltree.tree.spec import load_tree_spec
 from sb3_skilltree.tree.train import NodeInterrupted, train_tree
@@ -77,6 +78,10 @@ def test_two_level_tree_trains_bottom_up_and_reuses(spec_path, tmp_path):
     assert top.is_meta and [c.name for c in top.children] == ["mid", "walk"] and top.children[0].is_meta
     metadata = read_skill_metadata(out / nodes["top"]["file"])
     assert "train-tree" in json.dumps(metadata)
+    # What the whole tree cost: every node once (walk is under mid and top), keyed as its files are
+    chain = {nodes[name]["file"].removesuffix(".skill.pt"): nodes[name]["low_level_steps"] for name in nodes}
+    assert read_training_chain(out / nodes["top"]["file"]) == chain == training_chain(top)
+    assert read_training_chain(out / nodes["mid"]["file"]) == {k: v for k, v in chain.items() if not k.startswith("top-")}
     obs = np.zeros(27)
     for _ in range(20):  # the nested tree acts as one low-level controller
         action, _ = top.predict(obs, deterministic=True)
@@ -283,6 +288,9 @@ def test_a_leaf_trains_from_the_run_up_of_another_skill(tmp_path):
         "max_steps": 10,
     }
     assert metadata["evaluation"]["episodes"] == 1
+    # The walker's training counts in the jumper's: it ran every run-up (a file without a chain: its own steps)
+    walker = read_skill_metadata(paths.pretrained_skill("walk"))["skill"]["metadata"]
+    assert metadata["training_chain"] == {"walk": walker["low_level_steps"], jumper["file"][:-9]: jumper["low_level_steps"]}
 
 
 def test_export_only_some_nodes(spec_path, tmp_path, capsys):

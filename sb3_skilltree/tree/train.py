@@ -34,6 +34,7 @@ from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.evaluation import evaluate, mean_figures
 from sb3_skilltree.options import Skill, load_skill, make_termination, save_skill
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
+from sb3_skilltree.options.training_chain import TRAINING_CHAIN, merge_chains, training_chain
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
 
@@ -292,12 +293,16 @@ class _TreeRun:
             metadata["init_from"] = node.init_from
         if node.start_from:
             metadata["start_from"] = {"skill": node.start_from, **node.run_up}
+        dependencies = [*node.children, *filter(None, (node.init_from, node.start_from))]
+        own = {path.name.removesuffix(".skill.pt"): trained.low_level_steps}
+        metadata[TRAINING_CHAIN] = merge_chains(*(training_chain(self.skills[name]) for name in dependencies), own)
         if self.options["eval_episodes"]:
             metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"], run_up_skill)
             record_evaluation(trained.model, metadata["evaluation"])
         if node.is_leaf:
             trained.model.save(model_path)
-        save_skill(trained.skill, path, **metadata)
+        trained.skill.metadata.update(metadata)
+        save_skill(trained.skill, path)
         self.skills[node.name] = trained.skill
         self.manifest["nodes"][node.name] = {
             "hash": node_hash,
