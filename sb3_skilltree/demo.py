@@ -25,16 +25,17 @@ import torch as th
 from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.evaluation import EpisodeStats, Predict, format_summary_table, rollout, summarize
 from sb3_skilltree.experiments.choices import PLACES
-from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS
 from sb3_skilltree.experiments.paired import paired_difference
 from sb3_skilltree.experiments.training import EVAL_SEED, evaluate_actor
-from sb3_skilltree.options import Skill, load_skill, read_low_level_steps
+from sb3_skilltree.options import Skill, load_skill
+from sb3_skilltree.options.training_chain import chain_steps, training_chain
 from sb3_skilltree.video import record_video
 
 COURSE = "SkillTree/CheetahSteps-v1"
 TREE = "tree_v1"
 SKILLS = ("walk_v1", "jump_v1")
-#: Flat DDPG on the course at the tree's whole budget (trees/steps_v1_flat.yml); its row is left out until shipped.
+#: Flat DDPG on the course at the tree's whole budget (``python -m sb3_skilltree.experiments steps_v1 --export ddpg_equal
+#: 0 FILE``); its row is left out until shipped.
 BASELINE = "flat_ddpg_v1"
 
 
@@ -144,11 +145,10 @@ def run_demo(
     tree = _load(TREE, pretrained)
     controllers = {f"skill tree ({TREE}: DQN over {', '.join(SKILLS)})": tree}
     controllers.update({f"{name} alone": _load(name, pretrained) for name in SKILLS})
-    budgets = {next(iter(controllers)): V1_SKILL_CHAIN_STEPS + read_low_level_steps(pretrained / f"{TREE}.skill.pt")}
     if (pretrained / f"{BASELINE}.skill.pt").is_file():
-        label = "flat DDPG (whole budget)"
-        controllers[label] = _load(BASELINE, pretrained)
-        budgets[label] = read_low_level_steps(pretrained / f"{BASELINE}.skill.pt")
+        controllers["flat DDPG (whole budget)"] = _load(BASELINE, pretrained)
+    # What each cost to train, every node it was built from included (the tree: its skills' whole chains too)
+    budgets = {label: chain_steps(training_chain(skill)) for label, skill in controllers.items()}
     env = gym.make(COURSE)
     episodes_of: dict[str, list[EpisodeStats]] = {}
     choices = None

@@ -5,16 +5,18 @@ import pytest
 from stable_baselines3 import DDPG, DQN
 
 from sb3_skilltree.demo import COURSE, run_demo
-from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS
 from sb3_skilltree.options import OptionsWrapper, Skill, save_skill
 from tests.course_helpers import needs_gl
 
 
-def _tiny_skill(name: str, steps: int, path) -> Skill:
+def _tiny_skill(name: str, steps: int, path, chain: dict[str, int] | None = None) -> Skill:
     model = DDPG("MlpPolicy", gym.make(COURSE), policy_kwargs={"net_arch": [8]}, learning_starts=10, seed=1)
     model.learn(20)
     skill = Skill(model, name, 10)
-    save_skill(skill, path / f"{name}.skill.pt", steps=steps, low_level_steps=steps)
+    skill.metadata.update(steps=steps, low_level_steps=steps)
+    if chain is not None:  # as train-tree records it: the nodes it was built from and itself
+        skill.metadata["training_chain"] = {**chain, name: steps}
+    save_skill(skill, path / f"{name}.skill.pt")
     return skill
 
 
@@ -22,7 +24,8 @@ def _tiny_pretrained(tmp_path, flat: bool = True):
     """Untrained-ish walk_v1/jump_v1, a DQN tree over them (tree_v1) and, with ``flat``, flat_ddpg_v1."""
     pretrained = tmp_path / "pretrained"
     pretrained.mkdir()
-    skills = [_tiny_skill("walk_v1", 100, pretrained), _tiny_skill("jump_v1", 50, pretrained)]
+    # both fine-tuned from one 40-step walker, which the tree's budget counts once
+    skills = [_tiny_skill(name, steps, pretrained, {"walk": 40}) for name, steps in (("walk_v1", 100), ("jump_v1", 50))]
     options = OptionsWrapper(gym.make(COURSE), skills, option_steps=5)
     dqn = DQN("MlpPolicy", options, policy_kwargs={"net_arch": [8]}, seed=0)
     save_skill(
@@ -38,7 +41,8 @@ def test_demo_end_to_end_with_tiny_skills(tmp_path, capsys):
     results = run_demo(tmp_path / "out", episodes=3, pretrained=pretrained, figure=False, video=False)
     tree = "skill tree (tree_v1: DQN over walk_v1, jump_v1)"
     assert list(results["summary"]) == [tree, "walk_v1 alone", "jump_v1 alone", "flat DDPG (whole budget)"]
-    assert results["budgets"] == {tree: V1_SKILL_CHAIN_STEPS + 70, "flat DDPG (whole budget)": 300}
+    chains = {tree: 40 + 100 + 50 + 70, "walk_v1 alone": 140, "jump_v1 alone": 90, "flat DDPG (whole budget)": 300}
+    assert results["budgets"] == chains
     assert set(results["success_margins"]) == {"walk_v1 alone", "jump_v1 alone", "flat DDPG (whole budget)"}
     assert results["layouts"] == [10_000, 10_002]
     assert sum(sum(by_child.values()) for by_child in results["choices"].values()) > 0  # the tree's steps, by place

@@ -128,12 +128,13 @@ def test_meta_controller_arm(tmp_path):
 
 
 def test_a_shipped_arm_is_evaluated_not_trained(tmp_path):
-    arm = Arm("jump_alone", "jump_v1 alone", "DDPG", "SkillTree/CheetahSteps-v1", 1, shipped="jump_v1", seeds=(3,))
+    arm = Arm("jump_alone", "jump_v1 alone", "DDPG", "SkillTree/CheetahSteps-v1", 1, shipped="jump_v1")
     experiment = tiny_experiment(arms=(arm,), metrics=("success", "tall_cleared", "flips_per_100m", "finish_steps"))
-    (result,) = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    (result,) = run_experiment(experiment, seeds=(3, 4), runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
     folder = run_dir(tmp_path, experiment, arm, 0)  # one run, whatever the seeds
     assert sorted(p.name for p in folder.iterdir()) == ["lease.log", "result.json"]  # no model, no curve
-    assert result["low_level_steps"] == 196_673 and result["skill_training_steps"] == 0  # the file's own training
+    # Its budget is its whole chain: its own node's steps plus the nodes it was fine-tuned from and ran up with
+    assert result["low_level_steps"] == 196_673 and result["skill_training_steps"] == 1_175_212 - 196_673
     assert len(result["episodes"]) == 2 and all(e["tall_boxes"] == 2 and e["low_boxes"] == 2 for e in result["episodes"])
     final = result["final"]
     tall = sum(e["tall_boxes_cleared"] for e in result["episodes"]) / 4
@@ -142,7 +143,7 @@ def test_a_shipped_arm_is_evaluated_not_trained(tmp_path):
         100 * sum(e["flipped"] for e in result["episodes"]) / sum(e["distance"] for e in result["episodes"])
     )
     text = write_report(experiment, tmp_path)
-    assert "| jump_v1 alone | 0 | shipped | 196673 |" in text
+    assert "| jump_v1 alone | 0 | shipped | 196673 (+978539 earlier nodes = 1175212) |" in text
     assert "| jump_v1 alone | 1 |" in text  # the group table
 
 
@@ -183,6 +184,7 @@ def test_parallel_workers(tmp_path):
         ({"algorithm": "DQN", "skills": ("walk", "fly")}, ValueError, "no shipped skill 'fly'"),
         ({"shipped": "fly"}, ValueError, "no shipped skill 'fly'"),
         ({"shipped": "walk", "skills": ("walk",)}, ValueError, "a shipped arm evaluates one skill"),
+        ({"shipped": "walk"}, ValueError, "a shipped arm trains nothing, so its overrides would be ignored"),
         ({"node_kwargs": {"colour": "red"}}, TreeSpecError, "unknown key 'colour' for a leaf node"),
         ({"node_kwargs": {"steps": 5}}, TreeSpecError, r"node_kwargs \['steps'\] are the arm's own fields"),
         (
@@ -238,17 +240,23 @@ def test_explicit_seeds_apply_to_every_arm():
 
 
 def test_the_v1_tree_counts_its_skills_whole_chain():
-    from sb3_skilltree.experiments.configs import V1_SKILL_CHAIN_STEPS, V1_WHOLE_BUDGET, skill_training_steps
+    from sb3_skilltree.common.paths import pretrained_skill
+    from sb3_skilltree.experiments.arms import skill_training_steps
+    from sb3_skilltree.experiments.configs import V1_WHOLE_BUDGET
+    from sb3_skilltree.options.training_chain import chain_steps, read_training_chain
 
     v1 = get_experiment("steps_v1")
     tree = v1.arm("tree")
-    assert skill_training_steps(tree) == V1_SKILL_CHAIN_STEPS  # not the 416,673 the two files record themselves
-    assert skill_training_steps(replace(tree, skill_steps=None)) == 220_000 + 196_673
-    assert not tree.fixed_clock and v1.arm("ddpg_equal").steps == V1_WHOLE_BUDGET > V1_SKILL_CHAIN_STEPS + 270_000
+    walk, jump = (read_training_chain(pretrained_skill(name)) for name in tree.skills)
+    # the jumper's chain holds the walker's (it ran up with walk_v1 and both come from walk): counted once
+    assert set(walk) < set(jump) and skill_training_steps(tree) == chain_steps(walk, jump) == 1_175_212
+    assert sum(walk.values()) + sum(jump.values()) > skill_training_steps(tree)
+    shipped_tree = chain_steps(read_training_chain(pretrained_skill("tree_v1")))
+    assert not tree.fixed_clock and v1.arm("ddpg_equal").steps == V1_WHOLE_BUDGET >= shipped_tree == 1_449_745
 
 
 def test_every_equal_budget_arm_gets_its_meta_arms_whole_budget():
-    from sb3_skilltree.experiments.configs import skill_training_steps
+    from sb3_skilltree.experiments.arms import skill_training_steps
 
     checked = 0
     for experiment in EXPERIMENTS.values():

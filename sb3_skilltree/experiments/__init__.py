@@ -1,7 +1,8 @@
 """The paper's experiments and the v1 comparison: ``python -m sb3_skilltree.experiments NAME`` (``list`` names them)."""
 
 from sb3_skilltree.experiments.aggregate import aggregate, iqm, stratified_bootstrap_ci
-from sb3_skilltree.experiments.configs import EXPERIMENTS, Arm, Experiment, get_experiment
+from sb3_skilltree.experiments.arms import Arm, Experiment
+from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.launch import run_experiment
 from sb3_skilltree.experiments.runner import check_experiment, run_one

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_skilltree.common.algorithms import ALGORITHMS
-from sb3_skilltree.experiments.configs import Experiment, arm_nodes
+from sb3_skilltree.experiments.arms import Experiment, arm_nodes
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 from sb3_skilltree.options import Skill, save_skill
 from sb3_skilltree.tree.build import node_setup

@@ -18,7 +18,7 @@ import numpy as np
 from sb3_skilltree.common.bootstrap import check_bootstrap, percentile_interval
 from sb3_skilltree.experiments.aggregate import aggregate
 from sb3_skilltree.experiments.choices import PLACES
-from sb3_skilltree.experiments.configs import Arm, Experiment
+from sb3_skilltree.experiments.arms import Arm, Experiment
 
 Results = dict[str, list[dict[str, Any]]]
 #: Figures of the group table: (``final`` key, column name, digits).

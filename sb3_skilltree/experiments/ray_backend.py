@@ -23,7 +23,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from sb3_skilltree.checkpoint import TrainingInterrupted
-from sb3_skilltree.experiments.configs import Arm, Experiment
+from sb3_skilltree.experiments.arms import Arm, Experiment
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, read_lease
 from sb3_skilltree.experiments.runner import attempt_run, run_dir
 

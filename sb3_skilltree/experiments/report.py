@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
-from sb3_skilltree.experiments.configs import Experiment, skill_training_steps, whole_budget
+from sb3_skilltree.experiments.arms import Experiment, skill_training_steps, whole_budget
 from sb3_skilltree.experiments.paired import choice_table, group_figures_table, paired_table, plot_choices
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 from sb3_skilltree.experiments.training import EVAL_FIELDS
@@ -77,10 +77,11 @@ def load_curves(experiment: Experiment, runs_dir: str | Path, seeds: list[int], 
 
 
 def _budget(runs: list[dict[str, Any]]) -> str:
-    """Mean low-level steps of the runs, plus the skills' own training steps when the arm uses shipped skills."""
+    """Mean low-level steps of the runs, plus what training the shipped skills they use or come from cost."""
     own = float(np.mean([r["low_level_steps"] for r in runs]))
     skills = int(runs[0].get("skill_training_steps", 0))
-    return f"{own:.0f} (+{skills} skills = {own + skills:.0f})" if skills else f"{own:.0f}"
+    what = "earlier nodes" if runs[0]["arm"].get("shipped") else "skills"
+    return f"{own:.0f} (+{skills} {what} = {own + skills:.0f})" if skills else f"{own:.0f}"
 
 
 def _cell(scores: list[float | None] | np.ndarray, digits: int) -> str:

@@ -28,7 +28,7 @@ from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import PRETRAINED
-from sb3_skilltree.experiments.configs import Arm, Experiment, skill_training_steps
+from sb3_skilltree.experiments.arms import Arm, Experiment, shipped_training_steps, skill_training_steps
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, Lease, LeaseCallback
 from sb3_skilltree.experiments.training import (
     EvaluationCallback,
@@ -44,6 +44,8 @@ from sb3_skilltree.experiments.training import (
 from sb3_skilltree.options import load_skill, read_low_level_steps
 
 RESULT = "result.json"
+#: Arm fields that only shape training: a ``shipped`` arm (evaluated as it is) must leave them empty.
+SHIPPED_IGNORES = ("env_kwargs", "overrides", "node_kwargs", "skill_kwargs", "budget_of", "seeds")
 
 
 def run_dir(runs_dir: str | Path, experiment: Experiment, arm: Arm, seed: int) -> Path:
@@ -106,6 +108,9 @@ def _check_arm(experiment: Experiment, arm: Arm) -> None:
     for name in arm.skills if arm.trains else (arm.shipped,):
         if not (PRETRAINED / f"{name}.skill.pt").is_file():
             raise ValueError(f"{where}: no shipped skill {name!r} ({PRETRAINED / f'{name}.skill.pt'} is missing)")
+    ignored = [name for name in SHIPPED_IGNORES if getattr(arm, name)] if not arm.trains else []
+    if ignored:
+        raise ValueError(f"{where}: a shipped arm trains nothing, so its {', '.join(ignored)} would be ignored; drop them")
     for kwargs in (arm.env_kwargs, arm.eval_kwargs):
         try:
             env = gym.make(arm.course, **kwargs)
@@ -288,21 +293,22 @@ def run_one(
 
 
 def _evaluate_shipped(experiment: Experiment, arm: Arm, directory: Path, lease: Lease | None) -> dict[str, Any]:
-    """The run of a ``shipped`` arm: its skill's final evaluation only (its own training steps from the file)."""
+    """The run of a ``shipped`` arm: its skill's final evaluation only (its training chain's steps from the file)."""
     th.set_num_threads(1)
     path = PRETRAINED / f"{arm.shipped}.skill.pt"
     env = gym.make(arm.course, **arm.eval_kwargs)
     start = time.time()
     stats, _ = evaluate_actor(load_skill(path), env, experiment.final_episodes, course_section(env))
     env.close()
-    rows = evaluation_rows(stats, 0, read_low_level_steps(path))
+    own = read_low_level_steps(path)
+    rows = evaluation_rows(stats, 0, own)
     result = {
         "experiment": experiment.name,
         "arm": asdict(arm),
         "seed": 0,
         "steps": arm.steps,
-        "low_level_steps": read_low_level_steps(path),
-        "skill_training_steps": 0,
+        "low_level_steps": own,
+        "skill_training_steps": shipped_training_steps(arm) - own,  # the nodes it was fine-tuned from or ran up with
         "wall_seconds": round(time.time() - start, 1),
         "final": run_figures(rows),
         "episodes": rows,

@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 from sb3_skilltree.callbacks import record_evaluation
 from sb3_skilltree.evaluation import EpisodeStats, Observe, evaluate, mean_figures
 from sb3_skilltree.experiments.choices import ChoiceMap
-from sb3_skilltree.experiments.configs import Arm, arm_nodes
+from sb3_skilltree.experiments.arms import Arm, arm_nodes
 from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training
 
