@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -80,7 +82,12 @@ def test_groups_and_tables():
     paired = paired_table(experiment, results)
     lines = paired.splitlines()
     assert lines[2].startswith("| tree - best single skill (jump alone) | 2 / 1 | +0.50 [")
-    assert [line.split(" | ")[0] for line in lines[3:]] == ["| tree - walk alone", "| tree - jump alone", "| tree - flat DDPG"]
+    assert [line.split(" | ")[0] for line in lines[3:]] == ["| tree - walk alone", "| tree - flat DDPG"]  # jump once
+    # A group judged on other layouts (another course, or fewer episodes) is named, not paired
+    elsewhere = replace(experiment, arms=(*experiment.arms[:3], replace(experiment.arms[3], eval_kwargs={"num_tall": 1})))
+    assert paired_table(elsewhere, results).splitlines()[-1] == "| tree - flat DDPG | - | not on the same layouts |"
+    shorter = {**results, "ddpg": [_run([0, 0, 0], arm="ddpg")]}
+    assert paired_table(experiment, shorter).splitlines()[-1] == "| tree - flat DDPG | - | not on the same layouts |"
     figures = group_figures_table(experiment, results)
     assert "| tree | 2 | 0.75 [" in figures and "| walk alone | 1 | 0.00 (1 run) | 0.00 (1 run) |" in figures
     assert "| flat DDPG | 1 | 0.00 (1 run) | - |" in figures  # a figure the run lacks is a dash
@@ -97,3 +104,12 @@ def test_choice_shares_per_place():
     assert shares["0-1 m"][0] == pytest.approx(0.9) and shares["0-1 m"][3] == 20
     assert shares["> 5 m"][0] == pytest.approx(0.125) and shares["> 5 m"][3] == 80
     assert "low box" not in shares  # no run was ever there
+
+
+def test_choice_table_reports_the_last_skill_of_any_tree():
+    tree = Arm("tree3", "tree3", "DQN", COURSE, 10, skills=("walk_v1", "hop_v1", "jump_v1"))
+    runs = [{**_run([1], arm="tree3"), "choices": {"0-1 m": {"walk_v1": 1, "hop_v1": 5, "jump_v1": 4}}}] * 2
+    table, by_group = choice_table(Experiment("fake", "fake", "-", (tree,)), {"tree3": runs})
+    assert table.splitlines()[2].startswith("| tree3 (share of steps run by jump) | 0.40 [0.40, 0.40] |")
+    (name,) = by_group
+    assert name == "tree3 (share of steps run by jump)" and by_group[name]["0-1 m"][0] == pytest.approx(0.4)

@@ -9,6 +9,7 @@ independent draws.
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -131,25 +132,38 @@ def paired_table(experiment: Experiment, results: Results, key: str = "success")
     :param key: an episode row's key
     :return: None without a finished meta-controller and another finished group
     """
-    groups = {name: _runs(group, results) for name, group in groups_of(experiment).items()}
-    groups = {name: runs for name, runs in groups.items() if runs}
-    metas = [name for name, group in groups_of(experiment).items() if name in groups and all(a.is_meta for a in group)]
-    shipped = [name for name, group in groups_of(experiment).items() if name in groups and not any(a.trains for a in group)]
+    arms_of = groups_of(experiment)
+    groups = {name: runs for name, group in arms_of.items() if (runs := _runs(group, results))}
+    layouts = {name: _layouts(arms_of[name], runs) for name, runs in groups.items()}
+    metas = [name for name in groups if all(a.is_meta for a in arms_of[name]) and layouts[name] is not None]
+    shipped = [name for name in groups if not any(a.trains for a in arms_of[name])]
     if not metas or len(groups) < 2:
         return None
     lines = [f"| {key}: group - other | runs | difference [95 % CI] |", "|---|---|---|"]
     for meta in metas:
         a = layout_matrix(groups[meta], key)
-        others = [name for name in groups if name != meta]
-        if shipped:
-            best = max(shipped, key=lambda name: float(layout_matrix(groups[name], key).mean()))
+        # Only groups judged on the very same layouts pair up (course, its kwargs and the number of episodes)
+        others = [name for name in groups if name != meta and layouts[name] == layouts[meta]]
+        skills = [name for name in shipped if name in others]
+        if skills:
+            best = max(skills, key=lambda name: float(layout_matrix(groups[name], key).mean()))
+            others.remove(best)
             others.insert(0, best)
         for i, other in enumerate(others):
             point, low, high = paired_difference(a, layout_matrix(groups[other], key))
-            label = f"best single skill ({other})" if shipped and i == 0 else other
-            runs = f"{len(groups[meta])} / {len(groups[other])}"
-            lines.append(f"| {meta} - {label} | {runs} | {point:+.2f} [{low:+.2f}, {high:+.2f}] |")
+            label = f"best single skill ({other})" if skills and i == 0 else other
+            counts = f"{len(groups[meta])} / {len(groups[other])}"
+            lines.append(f"| {meta} - {label} | {counts} | {point:+.2f} [{low:+.2f}, {high:+.2f}] |")
+        for other in sorted(set(groups) - set(others) - {meta}):
+            lines.append(f"| {meta} - {other} | - | not on the same layouts |")
     return "\n".join(lines)
+
+
+def _layouts(group: list[Arm], runs: list[dict[str, Any]]) -> tuple[str, str, int] | None:
+    """What a group's runs were judged on: course, evaluation kwargs and number of layouts; None when they differ."""
+    kinds = {(arm.course, json.dumps(arm.eval_kwargs, sort_keys=True)) for arm in group}
+    lengths = {len(run["episodes"]) for run in runs}
+    return (*kinds.pop(), lengths.pop()) if len(kinds) == 1 and len(lengths) == 1 else None
 
 
 def choice_shares(runs: list[dict[str, Any]], child: int = 1) -> dict[str, tuple[float, float, float, int]]:
@@ -184,8 +198,8 @@ def choice_table(experiment: Experiment, results: Results) -> tuple[str, dict[st
     for name, group in groups_of(experiment).items():
         runs = [run for run in _runs(group, results) if "choices" in run]
         if runs and all(a.is_meta for a in group):
-            child = group[0].skills[-1]
-            by_group[f"{name} (share of steps run by {child.split('_')[0]})"] = choice_shares(runs)
+            last = len(group[0].skills) - 1  # the last skill (the jumper of a walk/jump tree)
+            by_group[f"{name} (share of steps run by {group[0].skills[last].split('_')[0]})"] = choice_shares(runs, last)
     if not by_group:
         return None
     lines = ["| tree | " + " | ".join(PLACES) + " |", "|---" * (len(PLACES) + 1) + "|"]
@@ -212,7 +226,9 @@ def plot_choices(by_group: dict[str, dict], path: Path, title: str) -> Path:
     for i, (name, shares) in enumerate(by_group.items()):
         xs = [j + i * width for j, p in enumerate(PLACES) if p in shares]
         values = np.array([shares[p][:3] for p in PLACES if p in shares])
-        axis.bar(xs, values[:, 0], width, label=name, yerr=[values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]])
+        # An IQM may lie outside its percentile interval (few runs): no negative error bar
+        errors = np.clip([values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]], 0.0, None)
+        axis.bar(xs, values[:, 0], width, label=name, yerr=errors)
     axis.set_xticks([j + 0.4 - width / 2 for j in range(len(PLACES))], PLACES, fontsize=8)
     axis.set_xlabel("where the cheetah is: distance from its nose to the next tall box, or at a low box, or past them")
     axis.set_ylabel("share of steps (IQM over runs)")
