@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_skilltree.common.bootstrap import bootstrap_ci
+from sb3_skilltree.common.bootstrap import bootstrap_ci, ratio_of_sums_ci
 from sb3_skilltree.common.checks import check_int
 
 __all__ = [
@@ -198,18 +198,14 @@ def mean_figures(stats: Sequence[EpisodeStats]) -> dict[str, float]:
 
 
 def _ratio_of_sums(
-    numerators: Sequence[float], denominators: Sequence[float], scale: float = 1.0, resamples: int = 2000, seed: int = 0
+    numerators: Sequence[float], denominators: Sequence[float], scale: float = 1.0
 ) -> tuple[float, float, float]:
-    """``scale * sum(numerators) / sum(denominators)`` with a 95 % bootstrap interval resampling the episodes
-    (NaN when the denominators sum to 0)."""
-    n, d = np.asarray(numerators, dtype=float), np.asarray(denominators, dtype=float)
-    if d.sum() <= 0:
+    """``scale * sum(numerators) / sum(denominators)`` with its 95 % bootstrap interval over the episodes
+    (:func:`~sb3_skilltree.common.bootstrap.ratio_of_sums_ci`); NaN when the denominators sum to 0."""
+    if not sum(denominators) > 0:
         return (float("nan"),) * 3
-    index = np.random.default_rng(seed).integers(0, n.size, size=(resamples, n.size))
-    totals = d[index].sum(axis=1)
-    ratios = n[index].sum(axis=1) / np.where(totals > 0, totals, np.nan)
-    low, high = np.nanquantile(ratios, [0.025, 0.975])
-    return scale * float(n.sum() / d.sum()), scale * float(low), scale * float(high)
+    low, high = ratio_of_sums_ci(numerators, denominators)
+    return scale * float(sum(numerators) / sum(denominators)), scale * low, scale * high
 
 
 #: The figures of :func:`summarize`, in table order.

@@ -5,6 +5,7 @@ from sb3_skilltree.common.bootstrap import (
     bootstrap_ci,
     check_bootstrap,
     percentile_interval,
+    ratio_of_sums_ci,
     resample_means,
     stratified_resamples,
 )
@@ -59,3 +60,20 @@ def test_bad_bootstrap_arguments(confidence, resamples, error, match):
         check_bootstrap(confidence, resamples)
     with pytest.raises(error, match=match):
         bootstrap_ci([1.0, 2.0], confidence=confidence, resamples=resamples)
+
+
+def test_ratio_of_sums_ci_resamples_pairs():
+    cleared, met = [2, 0, 1, 2, 2, 1], [2, 2, 2, 2, 2, 2]
+    low, high = ratio_of_sums_ci(cleared, met, resamples=500)
+    assert low < 8 / 12 < high and 0 <= low and high <= 1
+    rng = np.random.default_rng(0)  # the same draws, done by hand
+    index = rng.integers(0, 6, size=(500, 6))
+    direct = np.array(cleared)[index].sum(axis=1) / np.array(met)[index].sum(axis=1)
+    assert (low, high) == pytest.approx(tuple(np.quantile(direct, [0.025, 0.975])))
+    # a resample of only zero-denominator pairs has no ratio: it is left out, not a NaN interval
+    low, high = ratio_of_sums_ci([0, 1], [0, 1], resamples=200)
+    assert np.isfinite(low) and np.isfinite(high)
+    with pytest.raises(ValueError, match="sum to more than 0"):
+        ratio_of_sums_ci([0, 0], [0, 0])
+    with pytest.raises(ValueError, match="one length"):
+        ratio_of_sums_ci([0, 1], [1])

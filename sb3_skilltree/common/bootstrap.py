@@ -86,3 +86,34 @@ def bootstrap_ci(
         raise ValueError("bootstrap_ci needs at least one value")
     check_bootstrap(confidence, resamples)
     return percentile_interval(resample_means(data, resamples, np.random.default_rng(seed)), confidence)
+
+
+def ratio_of_sums_ci(
+    numerators: Sequence[float] | np.ndarray,
+    denominators: Sequence[float] | np.ndarray,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``sum(numerators) / sum(denominators)``, resampling the pairs.
+
+    A resample whose denominators sum to 0 has no ratio and is left out (each of its pairs has a 0 denominator).
+
+    :param numerators: one per sample (boxes cleared per episode, say)
+    :param denominators: the matching ones (boxes met per episode), >= 0, summing to more than 0
+    :param confidence: coverage in (0, 1)
+    :param resamples: bootstrap resamples, >= 1
+    :param seed: seed of the resampling (same seed, same interval)
+    :return: ``(low, high)``
+    :raises ValueError: different lengths, negative denominators or ones that sum to 0, bad ``confidence``/``resamples``
+    """
+    n, d = np.asarray(numerators, dtype=np.float64), np.asarray(denominators, dtype=np.float64)
+    if n.shape != d.shape or n.ndim != 1:
+        raise ValueError(f"ratio_of_sums_ci needs two 1-D sequences of one length, got shapes {n.shape} and {d.shape}")
+    if np.any(d < 0) or not d.sum() > 0:
+        raise ValueError("ratio_of_sums_ci needs denominators >= 0 that sum to more than 0")
+    check_bootstrap(confidence, resamples)
+    index = np.random.default_rng(seed).integers(0, n.size, size=(resamples, n.size))
+    totals = d[index].sum(axis=1)
+    ratios = n[index].sum(axis=1)[totals > 0] / totals[totals > 0]
+    return percentile_interval(ratios, confidence)
