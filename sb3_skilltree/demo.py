@@ -60,6 +60,13 @@ def write_figure(
 ) -> Path:
     """A filmstrip of the tree on one seeded layout, the skill it ran at each x position and, given ``place_counts`` (a
     :class:`~sb3_skilltree.experiments.choices.ChoiceMap`'s counts), the share of steps each place ran its last skill.
+
+    :param tree: the meta-skill (its children's names label the timeline)
+    :param path: the PNG to write
+    :param seed: reset seed of the layout filmed
+    :param place_counts: ``{place: {child name: steps}}`` over many layouts, for the bottom row (None: no such row)
+    :param frames: filmstrip frames, evenly spaced over the episode
+    :return: ``path``
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import matplotlib

@@ -46,4 +46,4 @@ def test_export_on_the_command_line_names_what_is_missing(tmp_path, capsys):
     assert main(args) == 2
     assert "holds no finished run" in capsys.readouterr().err
     assert main([*args[:4], "ddpg_equal", "zero", str(tmp_path / "f.skill.pt")]) == 2
-    assert "invalid literal for int()" in capsys.readouterr().err
+    assert "SEED must be an integer, got 'zero'" in capsys.readouterr().err

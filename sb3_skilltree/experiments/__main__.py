@@ -113,6 +113,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.export is not None:
         arm, seed, path = args.export
         try:
+            if not seed.lstrip("-").isdigit():
+                raise ValueError(f"--export ARM SEED FILE: SEED must be an integer, got {seed!r}")
             print(f"exported -> {export_run_skill(experiment, arm, int(seed), args.runs_dir, path)}")
         except ValueError as error:  # an unknown or unfinished arm, a seed that is not an integer
             print(f"error: {error}", file=sys.stderr)
