@@ -1,3 +1,4 @@
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -270,7 +271,8 @@ def test_shipped_specs_are_valid():
     chain = load_tree_spec(ROOT / "trees" / "v0_skills.yml")
     v1 = load_tree_spec(ROOT / "trees" / "steps_v1.yml")
     shipped = {path.name.removesuffix(".skill.pt") for path in paths.PRETRAINED.glob("*.skill.pt")}
-    assert set(chain.nodes) | {"walk_v1", "jump_v1"} == shipped  # one spec node per shipped file
+    tree = load_tree_spec(ROOT / "trees" / "steps_v1_tree.yml")
+    assert set(chain.nodes) | {"walk_v1", "jump_v1", "tree_v1"} == shipped and "tree_v1" in tree.nodes  # a node per file
     for name in ("walk_v1", "jump_v1"):  # made by train-tree from trees/steps_v1.yml: its spec hash is the node's
         assert read_skill_metadata(paths.pretrained_skill(name))["skill"]["metadata"]["spec_hash"] == v1.node_hash(name)
     for node in chain.nodes.values():
@@ -301,8 +303,14 @@ def test_every_shipped_spec_loads():
     assert tree.nodes["walk"].termination == {"name": "obstacle_within", "distance": 3.5, "min_height": 0.4}
     assert tree.nodes["jump"].termination == {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}
     assert tree.nodes["tree_task"].env_kwargs["reward_mode"] == "task"
-    assert tree.nodes["tree_task_obstacles"].observation_extras == ("next_obstacle_distance", "next_obstacle_height")
-    assert [tree.nodes[f"tree_task_obstacles_s{seed}"].seed for seed in (1, 2)] == [1, 2]
+    assert tree.nodes["tree_v1"].observation_extras == ("next_obstacle_distance", "next_obstacle_height")
+    assert [tree.nodes[f"tree_v1_meta{seed}"].seed for seed in (1, 2)] == [1, 2]
+    # the skill seeds' chains are trees/steps_v1.yml with every node on another seed
+    base = specs["steps_v1.yml"]
+    for seed in (1, 2):
+        other = specs[f"steps_v1_s{seed}.yml"]
+        assert other.roots == base.roots and other.nodes.keys() == base.nodes.keys()
+        assert all(other.nodes[name] == replace(node, seed=seed) for name, node in base.nodes.items())
 
 
 def test_start_from_is_a_dependency_and_in_the_hash(tmp_path):
