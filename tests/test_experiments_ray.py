@@ -51,6 +51,11 @@ def tiny(steps: int, seeds: tuple[int, ...]) -> Experiment:
 def cluster():
     # A short temporary folder of its own (Ray's sockets live there; a deep pytest path can exceed their length limit)
     memory, temp_dir = 80 * 1024**2, tempfile.mkdtemp(prefix="ray-")
+    # Ray writes the cluster's address to <RAY_TMPDIR or /tmp>/ray/ray_current_cluster, a folder only a default-temp-dir
+    # node creates: keep it in the temporary folder too (a fresh machine has no /tmp/ray)
+    previous = os.environ.get("RAY_TMPDIR")
+    os.environ["RAY_TMPDIR"] = temp_dir
+    os.makedirs(os.path.join(temp_dir, "ray"), exist_ok=True)
     cluster = Cluster(
         initialize_head=True,
         head_node_args={"num_cpus": 1, "object_store_memory": memory, "temp_dir": temp_dir},
@@ -60,6 +65,10 @@ def cluster():
     cluster.wait_for_nodes()
     yield cluster
     cluster.shutdown()
+    if previous is None:
+        del os.environ["RAY_TMPDIR"]
+    else:
+        os.environ["RAY_TMPDIR"] = previous
     shutil.rmtree(temp_dir, ignore_errors=True)
 
 

@@ -262,15 +262,18 @@ def _course_tree():
     return _tree([jump, walk], env_id=COURSE)
 
 
-def test_the_demo_and_a_node_evaluation_observe(monkeypatch):
+def test_the_demo_and_a_node_evaluation_observe():
     from sb3_skilltree import demo
+    from sb3_skilltree.experiments.training import evaluate_actor
     from sb3_skilltree.tree.nodes import NodeSpec
     from sb3_skilltree.tree.train import evaluate_skill
 
     tree = _course_tree()
-    monkeypatch.setattr(demo, "COURSE", COURSE)
-    [stats] = demo.evaluate_tree(tree, 1, seed=20_000)
-    assert len(tree.picks) == math.ceil(stats.length / 2)
+    assert demo.evaluate_actor is evaluate_actor  # how the demo (and an experiment's evaluation) runs every controller
+    for choices in (False, True):  # the tree alone, or counted by place as the demo's tree is
+        tree.picks.clear()
+        [stats], counted = evaluate_actor(tree, gym.make(COURSE), 1, choices=choices)
+        assert len(tree.picks) == math.ceil(stats.length / 2) and (counted is not None) == choices
     tree.picks.clear()
     evaluate_skill(tree, NodeSpec("tree", "dqn", COURSE, 1, env_kwargs={"max_steps": 12}), 1)
     assert len(tree.picks) == 6
