@@ -254,6 +254,21 @@ def ratio_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
     return "\n".join(lines)
 
 
+PAIRED_INTRO = (
+    "Success, paired by layout: each meta-controller group's mean minus another group's, over the same layouts "
+    "(95 % bootstrap interval resampling the layouts once for both and each side's runs):"
+)
+RATIO_INTRO = (
+    "Each meta-controller's mean over seeds divided by each flat arm's (95 % bootstrap interval, each arm's seeds "
+    "resampled separately); budgets are whole low-level step counts, the skills' training included:"
+)
+
+
+def _section(intro: str, body: str) -> list[str]:
+    """A report section: a blank line, its sentence, a blank line, its table."""
+    return ["", intro, "", body]
+
+
 def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: bool = True) -> str:
     """Write ``report.md`` (and ``report.png``, ``report_budget.png``) for ``experiment`` from whatever runs have finished.
 
@@ -277,43 +292,23 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
     ]
     groups = group_table(experiment, results)
     if groups is not None:
-        parts += [
-            "",
-            "Aggregated over the arms of each group (the arms are the tasks of the stratified bootstrap):",
-            "",
-            groups,
-        ]
+        intro = "Aggregated over the arms of each group (the arms are the tasks of the stratified bootstrap):"
+        parts += _section(intro, groups)
     if "tall_cleared" in experiment.metrics:
-        parts += [
-            "",
-            "Per group (IQM over its runs, 95 % bootstrap interval stratified by arm):",
-            "",
-            group_figures_table(experiment, results),
-        ]
+        intro = "Per group (IQM over its runs, 95 % bootstrap interval stratified by arm):"
+        parts += _section(intro, group_figures_table(experiment, results))
     paired = paired_table(experiment, results)
     if paired is not None:
-        parts += [
-            "",
-            "Success, paired by layout: each meta-controller group's mean minus another group's, over the same layouts "
-            "(95 % bootstrap interval resampling the layouts once for both and each side's runs):",
-            "",
-            paired,
-        ]
+        parts += _section(PAIRED_INTRO, paired)
     choices = choice_table(experiment, results)
     if choices is not None:
-        parts += ["", "Where the trees run their last skill (share of low-level steps, by place):", "", choices[0]]
+        parts += _section("Where the trees run their last skill (share of low-level steps, by place):", choices[0])
         if figure:
             png = plot_choices(choices[1], out / "choices.png", f"{experiment.name}: where each tree runs its last skill")
             parts += ["", f"![skill choices]({png.name})"]
     ratios = ratio_table(experiment, results)
     if ratios is not None:
-        parts += [
-            "",
-            "Each meta-controller's mean over seeds divided by each flat arm's (95 % bootstrap interval, each arm's seeds "
-            "resampled separately); budgets are whole low-level step counts, the skills' training included:",
-            "",
-            ratios,
-        ]
+        parts += _section(RATIO_INTRO, ratios)
     if figure and any(results.values()):
         png = plot_curves(experiment, runs_dir, results, out / "report.png")
         parts += ["", f"![learning curves]({png.name})"]
