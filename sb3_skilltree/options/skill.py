@@ -374,7 +374,7 @@ class Skill:
                 action, _ = self.policy.predict(obs, deterministic=deterministic)  # type: ignore[arg-type]
             return np.asarray(action)
         self._state.ensure(int(rows.max()) + 1)
-        due = self._state.due(rows, self._child_limits)
+        due = self._due(obs, rows)
         if len(due):
             self._pick_children(obs[np.searchsorted(rows, due)], due, deterministic)
         actions: np.ndarray | None = None
@@ -389,8 +389,12 @@ class Skill:
         assert actions is not None
         return actions
 
-    def _pick_children(self, obs: np.ndarray, rows: np.ndarray, deterministic: bool) -> None:
-        """Pick a child with the model in each of ``rows`` (observations ``obs``) and start it there."""
+    def _due(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The envs among ``rows`` (observations ``obs``) that pick a child now: none runs, or its option ended."""
+        return self._state.due(rows, self._child_limits)
+
+    def _meta_observation(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """What the model sees in envs ``rows``: the observation, the extras and the last skill's one-hot, normalised."""
         assert self.children is not None
         meta_obs = obs
         if self.include_last_skill or self.observation_extras:
@@ -401,11 +405,18 @@ class Skill:
                 last = self._state.last_child[rows]
                 parts.append(self._one_hots[np.where(last == NONE, len(self.children), last)])
             meta_obs = np.concatenate(parts, axis=1).astype(self._one_hots.dtype, copy=False)
-        if self.normalization is not None:
-            meta_obs = self.normalization(meta_obs)
+        return meta_obs if self.normalization is None else self.normalization(meta_obs)
+
+    def _choices(self, obs: np.ndarray, rows: np.ndarray, deterministic: bool) -> np.ndarray:
+        """The child the model picks in each of envs ``rows`` (observations ``obs``), without starting it."""
         with th.no_grad():
-            choices, _ = self.policy.predict(meta_obs, deterministic=deterministic)
-        choices = np.asarray(choices, dtype=np.int64).reshape(-1)
+            choices, _ = self.policy.predict(self._meta_observation(obs, rows), deterministic=deterministic)
+        return np.asarray(choices, dtype=np.int64).reshape(-1)
+
+    def _pick_children(self, obs: np.ndarray, rows: np.ndarray, deterministic: bool) -> None:
+        """Pick a child with the model in each of ``rows`` (observations ``obs``) and start it there."""
+        assert self.children is not None
+        choices = self._choices(obs, rows, deterministic)
         self._state.start(rows, choices)
         for index in np.unique(choices):
             kid, kid_rows = self.children[index], rows[choices == index]
