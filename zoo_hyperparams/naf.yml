@@ -32,7 +32,7 @@ default: &cheetah-defaults
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # docs/naf.md#results (HalfCheetah-v5; how it was found: docs/naf_tuning_log.md)
-HalfCheetah-v5:
+HalfCheetah-v5: &cheetah-tuned
   <<: *cheetah-defaults
   gradient_steps: 2
   policy_kwargs: "dict(net_arch=[400, 300], batch_norm=True)"
@@ -40,8 +40,9 @@ HalfCheetah-v5:
     - sb3_skilltree.wrappers.ScaleReward:
         scale: 0.1
 
+# HalfCheetah-v5's entry (the walk course is HalfCheetah-v5 plus a terrain scan): docs/naf.md#on-the-courses
 SkillTree/CheetahWalk-v0:
-  <<: *cheetah-defaults
+  <<: *cheetah-tuned
 
 SkillTree/CheetahBox-v0:
   <<: *cheetah-defaults
