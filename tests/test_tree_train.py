@@ -14,7 +14,7 @@ from stable_baselines3.common.save_util import load_from_pkl
 from sb3_skilltree.__main__ import main
 from sb3_skilltree.checkpoint import read_checkpoint
 from sb3_skilltree.common import paths
-from sb3_skilltree.options import load_skill, read_skill_metadata
+from sb3_skilltree.options import load_skill, read_skill_metadata, save_skill
 from sb3_skilltree.options.terminations import AfterSteps, ObstacleWithin
 from sb3_skilltree.options.training_chain import read_training_chain, training_chain
 from sb3_skilltree.tree import train as train_module
@@ -96,6 +96,21 @@ def test_two_level_tree_trains_bottom_up_and_reuses(spec_path, tmp_path):
     train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=logs.append)
     trained = [line.split("]")[0][1:] for line in logs if "training" in line]
     assert trained == ["jump", "mid", "top"]
+
+
+def test_a_reused_file_without_a_chain_gets_one_from_the_spec(spec_path, tmp_path):
+    th.set_num_threads(1)
+    out = tmp_path / "out"
+    nodes = train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=lambda _: None)["nodes"]
+    chain = read_training_chain(out / nodes["top"]["file"])
+    for name in ("walk", "mid"):  # as files written before chains were recorded
+        skill = load_skill(out / nodes[name]["file"])
+        del skill.metadata["training_chain"]
+        save_skill(skill, out / nodes[name]["file"])
+    spec_path.write_text(TREE.replace("steps: 10, option_steps: 6", "steps: 11, option_steps: 6"))  # top only retrains
+    top = train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=lambda _: None)["nodes"]["top"]
+    expected = {key: steps for key, steps in chain.items() if not key.startswith("top-")}
+    assert read_training_chain(out / top["file"]) == {**expected, top["file"][:-9]: top["low_level_steps"]}
 
 
 class SignalAt(BaseCallback):

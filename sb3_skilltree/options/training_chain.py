@@ -23,12 +23,20 @@ def _own_key(name: str, metadata: Mapping[str, object]) -> str:
     return f"{name}-{spec_hash[:12]}" if isinstance(spec_hash, str) else name
 
 
+def _steps(name: str, key: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or value < 0 or int(value) != value:
+        raise ValueError(f"skill {name!r}: {key} must be a whole number of steps >= 0, got {value!r}")
+    return int(value)
+
+
 def _chain_of_node(name: str, metadata: Mapping[str, object], children: Iterable[tuple[str, Mapping, list]]) -> dict[str, int]:
     recorded = metadata.get(TRAINING_CHAIN)
-    if isinstance(recorded, Mapping):
-        return {str(key): int(steps) for key, steps in recorded.items()}
+    if recorded is not None:
+        if not isinstance(recorded, Mapping):
+            raise ValueError(f"skill {name!r}: {TRAINING_CHAIN} must map node keys to step counts, got {recorded!r}")
+        return {str(key): _steps(name, f"{TRAINING_CHAIN}[{key!r}]", steps) for key, steps in recorded.items()}
     # A file from before training chains were recorded: its own steps and its children's chains
-    chain = {_own_key(name, metadata): int(metadata.get("low_level_steps", 0))}  # type: ignore[call-overload]
+    chain = {_own_key(name, metadata): _steps(name, "low_level_steps", metadata.get("low_level_steps", 0))}
     for child_name, child_metadata, grandchildren in children:
         chain.update(_chain_of_node(child_name, child_metadata, grandchildren))
     return chain

@@ -293,9 +293,7 @@ class _TreeRun:
             metadata["init_from"] = node.init_from
         if node.start_from:
             metadata["start_from"] = {"skill": node.start_from, **node.run_up}
-        dependencies = [*node.children, *filter(None, (node.init_from, node.start_from))]
-        own = {path.name.removesuffix(".skill.pt"): trained.low_level_steps}
-        metadata[TRAINING_CHAIN] = merge_chains(*(training_chain(self.skills[name]) for name in dependencies), own)
+        metadata[TRAINING_CHAIN] = self.chain(node, trained.low_level_steps)
         if self.options["eval_episodes"]:
             metadata["evaluation"] = evaluate_skill(trained.skill, node, self.options["eval_episodes"], run_up_skill)
             record_evaluation(trained.model, metadata["evaluation"])
@@ -322,6 +320,12 @@ class _TreeRun:
         _remove_checkpoint(checkpoint_dir)
         self.log(f"[{node.name}] done in {wall:.0f} s -> {path.name}")
 
+    def chain(self, node: NodeSpec, low_level_steps: int) -> dict[str, int]:
+        """The node's training chain: its own steps and its dependencies' chains (they are loaded or trained)."""
+        dependencies = [*node.children, *filter(None, (node.init_from, node.start_from))]
+        own = {self.files(node)[1].name.removesuffix(".skill.pt"): low_level_steps}
+        return merge_chains(*(training_chain(self.skills[name]) for name in dependencies), own)
+
     def visit(self, node: NodeSpec) -> None:
         """Load, reuse or train one node."""
         if node.is_pretrained:
@@ -334,7 +338,9 @@ class _TreeRun:
         elif self.reusable(node):
             path = self.files(node)[1]
             self.log(f"[{node.name}] reusing {path.name} (spec hash matches)")
-            self.skills[node.name] = load_skill(path)
+            skill = self.skills[node.name] = load_skill(path)
+            if TRAINING_CHAIN not in skill.metadata:  # a file from before chains: rebuilt from the spec and manifest
+                skill.metadata[TRAINING_CHAIN] = self.chain(node, self.manifest["nodes"][node.name]["low_level_steps"])
         else:
             self.train(node)
 
