@@ -77,3 +77,7 @@ def test_ratio_of_sums_ci_resamples_pairs():
         ratio_of_sums_ci([0, 0], [0, 0])
     with pytest.raises(ValueError, match="one length"):
         ratio_of_sums_ci([0, 1], [1])
+    with pytest.raises(ValueError, match="finite numerators and denominators"):
+        ratio_of_sums_ci([np.nan, 1], [1, 1])
+    with pytest.raises(ValueError, match="none of the 1 resamples"):
+        ratio_of_sums_ci([0, 1], [0, 1], resamples=1, seed=11)

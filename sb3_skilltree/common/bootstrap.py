@@ -110,10 +110,14 @@ def ratio_of_sums_ci(
     n, d = np.asarray(numerators, dtype=np.float64), np.asarray(denominators, dtype=np.float64)
     if n.shape != d.shape or n.ndim != 1:
         raise ValueError(f"ratio_of_sums_ci needs two 1-D sequences of one length, got shapes {n.shape} and {d.shape}")
+    if not (np.all(np.isfinite(n)) and np.all(np.isfinite(d))):
+        raise ValueError("ratio_of_sums_ci needs finite numerators and denominators (got NaN or infinity)")
     if np.any(d < 0) or not d.sum() > 0:
         raise ValueError("ratio_of_sums_ci needs denominators >= 0 that sum to more than 0")
     check_bootstrap(confidence, resamples)
     index = np.random.default_rng(seed).integers(0, n.size, size=(resamples, n.size))
     totals = d[index].sum(axis=1)
     ratios = n[index].sum(axis=1)[totals > 0] / totals[totals > 0]
+    if ratios.size == 0:
+        raise ValueError(f"ratio_of_sums_ci: none of the {resamples} resamples has a denominator above 0; use more resamples")
     return percentile_interval(ratios, confidence)
