@@ -2,10 +2,10 @@
 
 A tree normally lets its running option go on until the option's termination condition fires or its step budget is
 spent. Interrupted, it asks its meta-controller at every low-level step (once the option has run ``--min-steps``)
-which child it would pick now, with the same last-skill history as when the option started, and switches when that
-is another child. The tree's DQN was trained only at its decision points, so this is the question of whether its
-Q-values hold between them. Every controller plays the same seeded layouts (``EVAL_SEED``, ``EVAL_SEED + 1``, ...);
-the success margin against the tree as it is is paired by layout.
+which child it would pick now (its observation then names the running option as the last skill, as it would at
+the option's end), and switches when that is another child. The tree's DQN was trained only at its decision
+points, so this is the question of whether its Q-values hold between them. Every controller plays the same seeded
+layouts (``EVAL_SEED``, ``EVAL_SEED + 1``, ...); the success margin against the tree as it is is paired by layout.
 
 Example::
 
@@ -53,6 +53,8 @@ def main() -> None:
     parser.add_argument("--min-steps", type=int, nargs="+", default=[10, 40], help="steps before an option may end")
     parser.add_argument("--episodes", type=int, default=100, help="layouts per controller")
     args = parser.parse_args()
+    if any(k < 1 for k in args.min_steps):
+        parser.error(f"--min-steps must be integers >= 1, got {args.min_steps}")
     th.set_num_threads(1)
     path = args.tree if args.tree.endswith(".skill.pt") else pretrained_skill(args.tree)
     env = gym.make(args.env)
@@ -63,8 +65,6 @@ def main() -> None:
             parser.error(f"--tree {args.tree}: not a tree (a meta-skill)")
         label = "as it is" if min_steps is None else f"interrupting after {min_steps} steps"
         if min_steps is not None:
-            if min_steps < 1:
-                parser.error(f"--min-steps must be integers >= 1, got {min_steps}")
             tree.__class__ = InterruptingTree
             tree.min_steps = min_steps  # type: ignore[attr-defined]
         stats, _ = evaluate_actor(tree, env, args.episodes)

@@ -15,7 +15,7 @@ Pendulum-v1:
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[200, 200])"
 
-# Fallback and the courses' block: docs/results.md (the courses' experiments ran with it)
+# Fallback and the block of the courses not yet measured with the tuned entry: docs/naf.md#on-the-courses
 default: &cheetah-defaults
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
