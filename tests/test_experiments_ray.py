@@ -56,20 +56,22 @@ def cluster():
     previous = os.environ.get("RAY_TMPDIR")
     os.environ["RAY_TMPDIR"] = temp_dir
     os.makedirs(os.path.join(temp_dir, "ray"), exist_ok=True)
-    cluster = Cluster(
-        initialize_head=True,
-        head_node_args={"num_cpus": 1, "object_store_memory": memory, "temp_dir": temp_dir},
-        enable_token_auth=False,
-    )
-    cluster.add_node(num_cpus=1, object_store_memory=memory, temp_dir=temp_dir)
-    cluster.wait_for_nodes()
-    yield cluster
-    cluster.shutdown()
-    if previous is None:
-        del os.environ["RAY_TMPDIR"]
-    else:
-        os.environ["RAY_TMPDIR"] = previous
-    shutil.rmtree(temp_dir, ignore_errors=True)
+    try:
+        cluster = Cluster(
+            initialize_head=True,
+            head_node_args={"num_cpus": 1, "object_store_memory": memory, "temp_dir": temp_dir},
+            enable_token_auth=False,
+        )
+        cluster.add_node(num_cpus=1, object_store_memory=memory, temp_dir=temp_dir)
+        cluster.wait_for_nodes()
+        yield cluster
+        cluster.shutdown()
+    finally:
+        if previous is None:
+            del os.environ["RAY_TMPDIR"]
+        else:
+            os.environ["RAY_TMPDIR"] = previous
+        shutil.rmtree(temp_dir, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")

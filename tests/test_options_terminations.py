@@ -262,7 +262,7 @@ def _course_tree():
     return _tree([jump, walk], env_id=COURSE)
 
 
-def test_the_demo_and_a_node_evaluation_observe():
+def test_the_demos_evaluation_and_a_node_evaluation_observe():
     from sb3_skilltree import demo
     from sb3_skilltree.experiments.training import evaluate_actor
     from sb3_skilltree.tree.nodes import NodeSpec
