@@ -36,7 +36,7 @@ from sb3_skilltree.options import Skill, load_skill, make_termination, save_skil
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
 from sb3_skilltree.options.training_chain import TRAINING_CHAIN, merge_chains, training_chain
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
-from sb3_skilltree.tree.spec import NodeSpec, TreeSpec
+from sb3_skilltree.tree.spec import NodeSpec, TreeSpec, dependencies
 
 MANIFEST = "manifest.json"
 CHECKPOINTS = "checkpoints"
@@ -322,9 +322,8 @@ class _TreeRun:
 
     def chain(self, node: NodeSpec, low_level_steps: int) -> dict[str, int]:
         """The node's training chain: its own steps and its dependencies' chains (they are loaded or trained)."""
-        dependencies = [*node.children, *filter(None, (node.init_from, node.start_from))]
         own = {self.files(node)[1].name.removesuffix(".skill.pt"): low_level_steps}
-        return merge_chains(*(training_chain(self.skills[name]) for name in dependencies), own)
+        return merge_chains(*(training_chain(self.skills[name]) for name in dependencies(node)), own)
 
     def visit(self, node: NodeSpec) -> None:
         """Load, reuse or train one node."""
