@@ -56,3 +56,14 @@ def test_unknown_hyperparameter_names_file_key_and_allowed(tmp_path, capsys):
 def test_missing_hyperparameter_file(tmp_path, capsys):
     assert main(["walk", "--hyperparams-dir", str(tmp_path), "--runs-dir", str(tmp_path / "runs")]) == 2
     assert "no hyperparameter file" in capsys.readouterr().err
+
+
+def test_relative_hyperparams_dir_is_read_from_the_working_directory(tmp_path, monkeypatch, capsys):
+    # A relative folder names the same files as its absolute path: the error (a bad key) comes from reading them.
+    (tmp_path / "hp").mkdir()
+    (tmp_path / "hp" / "ddpg.yml").write_text("default:\n  learning_startz: 100\n")
+    (tmp_path / "hp" / "naf.yml").write_text("default:\n  learning_starts: 100\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["walk", "--hyperparams-dir", "hp", "--runs-dir", "runs"]) == 2
+    err = capsys.readouterr().err
+    assert "'learning_startz'" in err and "no hyperparameter file" not in err
