@@ -254,3 +254,29 @@ def test_twin_networks_are_independent_and_one_network_keeps_its_state_dict_keys
     # The optimizer trains every online network, never a target
     optimised = {id(p) for group in twin.optimizer.param_groups for p in group["params"]}
     assert optimised == {id(p) for net in nets for p in net.parameters()}
+
+
+def separate_heads_evaluate(net: NAFNetwork, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """Q(x, u) from the three heads applied one by one (the path before they were stacked into one product)."""
+    latent = net._latent(obs)
+    chol, _ = net._cholesky(latent)
+    mu = th.tanh(net.mu_net(latent))
+    projected = th.bmm((actions - mu).unsqueeze(1), chol).squeeze(1)
+    return net.value_net(latent) - 0.5 * projected.square().sum(dim=1, keepdim=True)
+
+
+@pytest.mark.parametrize("action_dim", [1, 2, 6])
+def test_stacked_heads_match_the_separate_products_up_to_rounding(action_dim: int) -> None:
+    # The shared trunk runs its three heads as one GEMM: the same Q and gradients, up to float32 summation order
+    policy = make_policy(5, action_dim, net_arch=[64, 64])
+    net = policy.naf_net
+    obs, actions = th.randn(128, 5), th.rand(128, action_dim) * 2 - 1
+    results = []
+    for evaluate in (lambda: net.evaluate(obs, actions).q_values, lambda: separate_heads_evaluate(net, obs, actions)):
+        net.zero_grad()
+        q_values = evaluate()
+        q_values.square().mean().backward()
+        results.append((q_values.detach(), [param.grad.clone() for param in net.parameters()]))
+    th.testing.assert_close(results[0][0], results[1][0], rtol=1e-5, atol=1e-6)
+    for stacked, separate in zip(results[0][1], results[1][1], strict=True):
+        th.testing.assert_close(stacked, separate, rtol=1e-4, atol=1e-6)

@@ -2,10 +2,26 @@
 
 from torch import nn
 
+#: Activations that run in place after a ``Linear`` or ``BatchNorm1d`` with the same outputs and gradients, bit for bit
+#: (neither layer keeps its output for the backward pass, and these compute their gradient from their result); one
+#: allocation less per layer. Others (ELU: another gradient formula in place; RReLU: random) are built as given.
+INPLACE_ACTIVATIONS: tuple[type[nn.Module], ...] = (nn.ReLU, nn.LeakyReLU, nn.ReLU6, nn.Hardtanh)
+
+
+def make_activation(activation_fn: type[nn.Module]) -> nn.Module:
+    """
+    :param activation_fn: Activation function class
+    :return: An instance, in place when it is one of ``INPLACE_ACTIVATIONS`` (the class itself, not a subclass)
+    """
+    if activation_fn in INPLACE_ACTIVATIONS:
+        return activation_fn(inplace=True)  # type: ignore[call-arg]
+    return activation_fn()
+
 
 def build_mlp(input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool) -> nn.Sequential:
     """
-    Hidden layers of one MLP: ``Linear -> [BatchNorm1d] -> activation`` per entry of ``net_arch``.
+    Hidden layers of one MLP: ``Linear -> [BatchNorm1d] -> activation`` per entry of ``net_arch`` (the activation in
+    place where that is exact, see ``INPLACE_ACTIVATIONS``).
 
     With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6).
 
@@ -21,6 +37,6 @@ def build_mlp(input_dim: int, net_arch: list[int], activation_fn: type[nn.Module
         layers.append(nn.Linear(last_dim, width))
         if batch_norm:
             layers.append(nn.BatchNorm1d(width))
-        layers.append(activation_fn())
+        layers.append(make_activation(activation_fn))
         last_dim = width
     return nn.Sequential(*layers)

@@ -1,6 +1,7 @@
 """Normalized Advantage Functions (NAF) as a Stable-Baselines3 off-policy algorithm."""
 
 import functools
+import math
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -12,7 +13,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from stable_baselines3.common.utils import get_parameters_by_name
 from torch.nn import functional as F
 
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
@@ -21,6 +22,7 @@ from sb3_skilltree.naf.policies import (
     MlpPolicy,
     MultiInputPolicy,
     NAFNetwork,
+    NAFOutput,
     NAFPolicy,
     drop_removed_options,
     removed_option_error,
@@ -34,6 +36,8 @@ LOSS_TYPES = ("mse", "huber")
 INT_ARGUMENTS = {"buffer_size": 1, "batch_size": 1, "learning_starts": 0, "gradient_steps": -1, "n_steps": 1}
 #: ``|mu|`` above this counts as saturated in ``train/mu_saturated`` (tanh's slope there is below 0.02)
 MU_SATURATION = 0.99
+#: The ``NAFOutput`` fields whose minibatch means ``train()`` logs (with ``mu``'s saturated share)
+STAT_FIELDS = ("values", "advantages", "log_det", "mu")
 
 
 def _check_action_space(action_space: spaces.Space) -> None:
@@ -321,8 +325,9 @@ class NAF(OffPolicyAlgorithm):
         # Update learning rate according to lr schedule
         self._update_learning_rate(self.policy.optimizer)
 
-        # Per-step statistics stay on the device; they are read once after the loop (no sync per step)
-        stats = []
+        # The minibatches' outputs stay on the device; their statistics are computed once after the loop
+        losses: list[float] = []
+        batch_outputs: list[NAFOutput] = []
         for step in range(gradient_steps):
             # Sample a random minibatch of N transitions from R (Algorithm 1)
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
@@ -348,8 +353,9 @@ class NAF(OffPolicyAlgorithm):
                 loss = loss + self._regression_loss(twin_output.q_values, target_q_values)
 
             # A non-finite loss stops training before it reaches the weights (one 1-element host read per update)
-            if not th.isfinite(loss):
-                self._raise_non_finite_loss(loss.item(), step)
+            loss_value = loss.item()
+            if not math.isfinite(loss_value):
+                self._raise_non_finite_loss(loss_value, step)
 
             # Update theta^Q by minimizing the loss
             self.policy.optimizer.zero_grad()
@@ -361,33 +367,24 @@ class NAF(OffPolicyAlgorithm):
             # Update the target network: theta^Q' <- tau theta^Q + (1 - tau) theta^Q' (Algorithm 1)
             with th.no_grad():
                 th._foreach_lerp_(self._target_params, self._online_params, self.tau)
-            # Copy running stats (batch norm), see https://github.com/DLR-RM/stable-baselines3/issues/996
-            if self.batch_norm_stats:
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+                # Copy running stats (batch norm: tau = 1, as in https://github.com/DLR-RM/stable-baselines3/issues/996)
+                if self.batch_norm_stats:
+                    th._foreach_copy_(self.batch_norm_stats_target, self.batch_norm_stats)
 
-            stats.append(
-                th.stack(
-                    (
-                        loss.detach(),
-                        output.values.detach().mean(),
-                        output.advantages.detach().mean(),
-                        output.log_det.detach().mean(),
-                        (output.mu.detach().abs() > MU_SATURATION).float().mean(),
-                    )
-                )
-            )
+            losses.append(loss_value)
+            batch_outputs.append(output)
 
-        # One device-to-host read for the logged statistics of the whole call (no sync per step)
-        stats_np = th.stack(stats).cpu().numpy()
+        # The logged statistics of the whole call, from its minibatches together: a few ops per call, not per update
         self._n_updates += gradient_steps
-
-        means = stats_np.mean(axis=0)
+        with th.no_grad():
+            values, advantages, log_dets, mus = (th.cat([getattr(o, key) for o in batch_outputs]) for key in STAT_FIELDS)
+            stats = th.stack(
+                (values.mean(), advantages.mean(), log_dets.mean(), (mus.abs() > MU_SATURATION).float().mean())
+            ).cpu()
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/loss", float(means[0]))
-        self.logger.record("train/value_mean", float(means[1]))
-        self.logger.record("train/advantage_mean", float(means[2]))
-        self.logger.record("train/log_det_P", float(means[3]))
-        self.logger.record("train/mu_saturated", float(means[4]))
+        self.logger.record("train/loss", float(np.mean(losses)))
+        for name, stat in zip(("value_mean", "advantage_mean", "log_det_P", "mu_saturated"), stats.tolist(), strict=True):
+            self.logger.record(f"train/{name}", stat)
 
     def learn(
         self: SelfNAF,

@@ -10,6 +10,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.common.utils import get_device
 from torch import nn
+from torch.nn import functional as F
 
 from sb3_skilltree.common.checks import check_int, check_number
 from sb3_skilltree.common.torch_layers import build_mlp
@@ -163,16 +164,49 @@ class NAFNetwork(BasePolicy):
     def _latent(self, obs: PyTorchObs) -> th.Tensor:
         return self.trunk(self.extract_features(obs, self.features_extractor))
 
+    def _heads(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """
+        The raw outputs of the three heads: V(x), m(x) (mu before ``tanh``) and L's entries (diagonal, lower).
+
+        On a shared trunk the three linear heads run as one matrix product of the stacked weights: one GEMM of width
+        1 + n + n(n+1)/2 instead of three narrow ones (~3x faster for the heads on CPU, forward and backward), split
+        into views by one ``split`` (one backward op). Its float32 results can differ from the separate products in the
+        last bits (another summation blocking; ~1e-7 relative), so this path is used in training only; acting
+        (``forward``) keeps the separate ``mu_net``.
+
+        :param latent: Trunk output (the features themselves when the heads are separate)
+        :return: V(x) of shape (batch, 1), m(x) of shape (batch, n), L's n pre-exp diagonal entries and its
+            n(n-1)/2 strictly lower ones
+        """
+        n = self.action_dim
+        if not self.share_trunk:
+            diagonal, lower = self.l_net(latent).split((n, n * (n - 1) // 2), dim=1)
+            return self.value_net(latent), self.mu_net(latent), diagonal, lower
+        heads = (self.value_net, self.mu_net, self.l_net)
+        weight = th.cat([head.weight for head in heads])  # type: ignore[misc]
+        bias = th.cat([head.bias for head in heads])  # type: ignore[misc]
+        values, mu_raw, diagonal, lower = F.linear(latent, weight, bias).split((1, n, n, n * (n - 1) // 2), dim=1)
+        return values, mu_raw, diagonal, lower
+
     def _cholesky(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """
         :param latent: Trunk output (the features themselves when the heads are separate)
         :return: L(x) of shape (batch, n, n) and log diag L(x) of shape (batch, n)
         """
         n = self.action_dim
-        entries = self.l_net(latent)
+        diagonal, lower = self.l_net(latent).split((n, n * (n - 1) // 2), dim=1)
+        return self._cholesky_from_entries(diagonal, lower)
+
+    def _cholesky_from_entries(self, diagonal: th.Tensor, lower: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :param diagonal: The L head's n pre-exp diagonal entries, shape (batch, n)
+        :param lower: Its n(n-1)/2 strictly lower entries, row by row, shape (batch, n(n-1)/2)
+        :return: L(x) of shape (batch, n, n) and log diag L(x) of shape (batch, n)
+        """
+        n = self.action_dim
         # Exponentiated diagonal keeps P = L L^T positive definite; the tanh bound keeps exp() finite.
-        log_diag = self.max_log_diag * th.tanh(entries[:, :n] / self.max_log_diag)
-        values = th.cat((th.exp(log_diag), entries[:, n:]), dim=1)
+        log_diag = self.max_log_diag * th.tanh(diagonal / self.max_log_diag)
+        values = th.cat((th.exp(log_diag), lower), dim=1)
         flat = values.new_zeros(values.shape[0], n * n).index_copy(1, self.tril_flat_index, values)
         return flat.view(-1, n, n), log_diag
 
@@ -205,10 +239,9 @@ class NAFNetwork(BasePolicy):
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
         :return: Q-values, values, advantages, log det P and mu(x)
         """
-        latent = self._latent(obs)
-        values = self.value_net(latent)
-        chol, log_diag = self._cholesky(latent)
-        mu = th.tanh(self.mu_net(latent))
+        values, mu_raw, diagonal, lower = self._heads(self._latent(obs))
+        chol, log_diag = self._cholesky_from_entries(diagonal, lower)
+        mu = th.tanh(mu_raw)
         # (u - mu)^T L is the row vector (L^T (u - mu))^T
         projected = th.bmm((actions - mu).unsqueeze(1), chol).squeeze(1)
         advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
