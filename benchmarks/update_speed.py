@@ -8,6 +8,7 @@ the median updates/s.
 Example::
 
     python benchmarks/update_speed.py --rounds 5 --block 200 --threads 1
+    python benchmarks/update_speed.py --rounds 5 --block 200 --threads 1 --breakdown  # and where NAF's time goes
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -87,6 +90,77 @@ def make_models(args: argparse.Namespace) -> dict[str, BaseAlgorithm]:
     return models
 
 
+class SegmentTimer:
+    """
+    Wall-clock time of the parts of NAF's ``train()``, measured inside the real loop: the minibatch sampling, the online
+    network's forward pass (V, mu, L and Q), the target pass (V' only), the backward pass and the optimizer step are
+    timed by wrapping the calls ``train()`` makes; the rest (loss, finite check, target update, statistics, the Python
+    loop) is what remains of the total.
+
+    :param model: A NAF model with a filled replay buffer
+    """
+
+    PARTS = ("sampling", "online forward", "target pass", "backward", "optimizer step")
+
+    def __init__(self, model: NAF):
+        self.model = model
+        self.seconds = dict.fromkeys(self.PARTS, 0.0)
+
+    def _timed(self, part: str, func: Callable[..., Any]) -> Callable[..., Any]:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            result = func(*args, **kwargs)
+            self.seconds[part] += time.perf_counter() - start
+            return result
+
+        return timed
+
+    def run(self, gradient_steps: int, batch_size: int) -> dict[str, float]:
+        """
+        :param gradient_steps: Updates to time
+        :param batch_size: Minibatch size
+        :return: Microseconds per update of each part, with "rest" and "total"
+        """
+        model, policy = self.model, self.model.policy
+        backward = th.Tensor.backward
+        patched = [
+            (model.replay_buffer, "sample", "sampling"),
+            (policy.naf_net, "evaluate", "online forward"),
+            (policy.naf_net_target, "value", "target pass"),
+            (policy.optimizer, "step", "optimizer step"),
+        ]
+        for obj, name, part in patched:
+            setattr(obj, name, self._timed(part, getattr(obj, name)))
+        th.Tensor.backward = self._timed("backward", backward)  # type: ignore[method-assign]
+        try:
+            start = time.perf_counter()
+            model.train(gradient_steps=gradient_steps, batch_size=batch_size)
+            total = time.perf_counter() - start
+        finally:
+            th.Tensor.backward = backward  # type: ignore[method-assign]
+            for obj, name, _ in patched:
+                delattr(obj, name)
+        parts = {part: seconds / gradient_steps * 1e6 for part, seconds in self.seconds.items()}
+        parts["rest"] = total / gradient_steps * 1e6 - sum(parts.values())
+        parts["total"] = total / gradient_steps * 1e6
+        return parts
+
+
+def print_breakdown(model: NAF, args: argparse.Namespace) -> None:
+    """
+    Print where NAF's update time goes (median over ``--rounds`` of ``--block`` updates).
+
+    :param model: The NAF model
+    :param args: Parsed command line
+    """
+    runs = [SegmentTimer(model).run(args.block, args.batch) for _ in range(args.rounds)]
+    total = statistics.median(run["total"] for run in runs)
+    print(f"\nNAF update, where the time goes (median of {args.rounds} x {args.block} updates, us per update):")
+    for part in (*SegmentTimer.PARTS, "rest", "total"):
+        value = statistics.median(run[part] for run in runs)
+        print(f"{part:>15}: {value:7.1f} us  {100 * value / total:5.1f} %")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rounds", type=int, default=5, help="Number of interleaved rounds")
@@ -96,6 +170,7 @@ def main() -> None:
     parser.add_argument("--buffer", type=int, default=10_000, help="Random transitions in each replay buffer")
     parser.add_argument("--ddpg-fused", action="store_true", help="Give DDPG fused Adam too (NAF's default)")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    parser.add_argument("--breakdown", action="store_true", help="Also time the parts of NAF's update")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -119,6 +194,8 @@ def main() -> None:
         print(f"{name:>13}: median {med:8.1f} updates/s  (min {min(rates[name]):.1f}, max {max(rates[name]):.1f})")
     for name in ("NAF", "NAF-separate"):
         print(f"ratio {name} / DDPG: {medians[name] / medians['DDPG']:.2f}x")
+    if args.breakdown:
+        print_breakdown(models["NAF"], args)  # type: ignore[arg-type]
 
 
 if __name__ == "__main__":

@@ -1,0 +1,51 @@
+"""benchmarks/update_speed.py runs end to end and its breakdown leaves NAF as it found it."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+import torch as th
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "update_speed.py"
+
+
+def load_benchmark():
+    spec = importlib.util.spec_from_file_location("update_speed", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(autouse=True)
+def _keep_torch_threads():
+    # the benchmark sets torch's thread count; the other tests keep theirs
+    threads = th.get_num_threads()
+    yield
+    th.set_num_threads(threads)
+
+
+def test_breakdown_prints_the_parts_and_restores_what_it_wrapped(monkeypatch, capsys) -> None:
+    benchmark = load_benchmark()
+    backward = th.Tensor.backward
+    argv = ["update_speed.py", "--rounds", "1", "--block", "3", "--net-arch", "8", "--batch", "8", "--buffer", "64"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--breakdown"])
+    benchmark.main()
+    out = capsys.readouterr().out
+    assert "ratio NAF / DDPG:" in out
+    for part in (*benchmark.SegmentTimer.PARTS, "rest", "total"):
+        assert f"{part:>15}:" in out
+    assert th.Tensor.backward is backward
+
+
+def test_segment_timer_parts_add_up_to_the_total() -> None:
+    benchmark = load_benchmark()
+    args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "buffer": 64, "batch": 8})()
+    model = benchmark.make_models(args)["NAF"]
+    parts = benchmark.SegmentTimer(model).run(gradient_steps=4, batch_size=8)
+    assert set(parts) == {*benchmark.SegmentTimer.PARTS, "rest", "total"}
+    assert all(parts[part] > 0 for part in benchmark.SegmentTimer.PARTS)
+    assert abs(sum(value for part, value in parts.items() if part != "total") - parts["total"]) < 1e-6
+    # the wrappers are gone: the instance attributes were removed again
+    assert "sample" not in vars(model.replay_buffer) and "evaluate" not in vars(model.policy.naf_net)
