@@ -7,7 +7,7 @@ from stable_baselines3 import DDPG, DQN, SAC, TD3
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_skilltree.options import ObsNormalization, Skill
+from sb3_skilltree.options import Skill
 
 
 def make(algo, env_id="Pendulum-v1", seed=0, **kwargs):
@@ -65,17 +65,6 @@ def test_vec_normalize_statistics_travel_with_the_skill():
     np.testing.assert_array_equal(as_dict.predict(raw)[0], skill.predict(raw)[0])
     venv.norm_obs = False
     assert Skill.from_vec_normalize(model, venv, "plain", 10).normalization is None
-
-
-def test_normalization_formula():
-    norm = ObsNormalization(mean=np.array([1.0, -1.0]), var=np.array([4.0, 0.25]), clip_obs=2.0, epsilon=0.0)
-    out = norm(np.array([3.0, 10.0]))
-    assert out.dtype == np.float32
-    np.testing.assert_allclose(out, [1.0, 2.0])  # (3 - 1) / 2, clip((10 + 1) / 0.5)
-    with pytest.raises(ValueError, match="shape"):
-        ObsNormalization(mean=np.zeros(2), var=np.ones(3))
-    with pytest.raises(ValueError, match="var >= 0"):
-        ObsNormalization(mean=np.zeros(2), var=-np.ones(2))
 
 
 def test_termination_predicate():

@@ -42,7 +42,8 @@ from sb3_skilltree.options.hub import (
     model_card,
     upload_skill_file,
 )
-from sb3_skilltree.options.skill import ObsNormalization, Skill, TerminationSpec
+from sb3_skilltree.options.normalization import ObsNormalization
+from sb3_skilltree.options.skill import Skill, TerminationSpec
 from sb3_skilltree.options.terminations import Termination, make_termination
 from sb3_skilltree.options.space_json import space_from_json, space_to_json
 
