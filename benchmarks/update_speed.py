@@ -90,6 +90,9 @@ def make_models(args: argparse.Namespace) -> dict[str, BaseAlgorithm]:
     return models
 
 
+_MISSING = object()
+
+
 class SegmentTimer:
     """
     Wall-clock time of the parts of NAF's ``train()``, measured inside the real loop: the minibatch sampling, the online
@@ -129,17 +132,22 @@ class SegmentTimer:
             (policy.naf_net_target, "value", "target pass"),
             (policy.optimizer, "step", "optimizer step"),
         ]
-        for obj, name, part in patched:
-            setattr(obj, name, self._timed(part, getattr(obj, name)))
-        th.Tensor.backward = self._timed("backward", backward)  # type: ignore[method-assign]
+        # What the instances held under those names before (usually nothing: the class's method), to put back
+        before = [vars(obj).get(name, _MISSING) for obj, name, _ in patched]
         try:
+            for obj, name, part in patched:
+                setattr(obj, name, self._timed(part, getattr(obj, name)))
+            th.Tensor.backward = self._timed("backward", backward)  # type: ignore[method-assign]
             start = time.perf_counter()
             model.train(gradient_steps=gradient_steps, batch_size=batch_size)
             total = time.perf_counter() - start
         finally:
             th.Tensor.backward = backward  # type: ignore[method-assign]
-            for obj, name, _ in patched:
-                delattr(obj, name)
+            for (obj, name, _), value in zip(patched, before, strict=True):
+                if value is _MISSING:
+                    vars(obj).pop(name, None)
+                else:
+                    setattr(obj, name, value)
         parts = {part: seconds / gradient_steps * 1e6 for part, seconds in self.seconds.items()}
         parts["rest"] = total / gradient_steps * 1e6 - sum(parts.values())
         parts["total"] = total / gradient_steps * 1e6
@@ -155,7 +163,8 @@ def print_breakdown(model: NAF, args: argparse.Namespace) -> None:
     """
     runs = [SegmentTimer(model).run(args.block, args.batch) for _ in range(args.rounds)]
     total = statistics.median(run["total"] for run in runs)
-    print(f"\nNAF update, where the time goes (median of {args.rounds} x {args.block} updates, us per update):")
+    print(f"\nNAF update, where the time goes (median of {args.rounds} x {args.block} updates, us per update;")
+    print("each part's median on its own, so the shares need not add up to 100 %):")
     for part in (*SegmentTimer.PARTS, "rest", "total"):
         value = statistics.median(run[part] for run in runs)
         print(f"{part:>15}: {value:7.1f} us  {100 * value / total:5.1f} %")

@@ -22,9 +22,10 @@ def test_build_mlp_without_hidden_layers_keeps_the_input_width() -> None:
 
 @pytest.mark.parametrize("activation_fn", [nn.ReLU, nn.LeakyReLU, nn.ReLU6, nn.Hardtanh])
 @pytest.mark.parametrize("batch_norm", [False, True])
-def test_in_place_activations_give_the_same_outputs_and_gradients(activation_fn, batch_norm) -> None:
+@pytest.mark.parametrize("training", [True, False])
+def test_in_place_activations_give_the_same_outputs_and_gradients(activation_fn, batch_norm, training) -> None:
     th.manual_seed(0)
-    mlp = build_mlp(3, [8, 8], activation_fn, batch_norm)
+    mlp = build_mlp(3, [8, 8], activation_fn, batch_norm).train(training)
     assert all(module.inplace for module in mlp if isinstance(module, activation_fn))
     # The same layers with the activations built as given (not in place)
     reference = nn.Sequential(*(activation_fn() if isinstance(module, activation_fn) else module for module in mlp))

@@ -205,6 +205,42 @@ def test_logged_train_keys(tmp_path: Path) -> None:
     assert 0.0 <= float(last[header.index("train/mu_saturated")]) <= 1.0
 
 
+def test_logged_statistics_are_the_means_over_the_calls_minibatches(tmp_path: Path) -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", **FAST)
+    model.learn(total_timesteps=200)
+    outputs = []
+    evaluate = model.naf_net.evaluate
+
+    def recording(*args, **kwargs):
+        outputs.append(evaluate(*args, **kwargs))
+        return outputs[-1]
+
+    model.naf_net.evaluate = recording  # type: ignore[method-assign]
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    n_updates = model._n_updates
+    model.train(gradient_steps=5, batch_size=32)
+    model.logger.dump(0)
+    lines = (tmp_path / "progress.csv").read_text().splitlines()
+    header, last = lines[0].split(","), [float(value) for value in lines[-1].split(",")]
+    assert len(outputs) == 5 and model._n_updates == n_updates + 5
+    expected = {
+        "train/value_mean": np.mean([o.values.mean().item() for o in outputs]),
+        "train/advantage_mean": np.mean([o.advantages.mean().item() for o in outputs]),
+        "train/log_det_P": np.mean([o.log_det.mean().item() for o in outputs]),
+    }
+    for key, value in expected.items():
+        assert last[header.index(key)] == pytest.approx(value, rel=1e-5, abs=1e-6)
+
+
+def test_train_with_no_updates_does_nothing() -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", **FAST)
+    model.learn(total_timesteps=200)
+    n_updates, weights = model._n_updates, [p.clone() for p in model.policy.parameters()]
+    model.train(gradient_steps=0, batch_size=32)
+    assert model._n_updates == n_updates
+    assert all(th.equal(a, b) for a, b in zip(weights, model.policy.parameters(), strict=True))
+
+
 def test_mu_saturated_reports_a_greedy_action_at_the_bounds(tmp_path: Path) -> None:
     model = NAF("MlpPolicy", "Pendulum-v1", **FAST)
     model.learn(total_timesteps=200)

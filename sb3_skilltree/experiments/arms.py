@@ -143,7 +143,7 @@ def arm_nodes(arm: Arm, seed: int = 0, hyperparams_dir: str | Path | None = None
     :raises TreeSpecError: a missing zoo file or skill, an override the algorithm does not accept, a ``node_kwargs`` or
         ``skill_kwargs`` key a node does not take or a skill the arm does not pick from, ... (naming the arm)
     """
-    folder = Path(hyperparams_dir).resolve() if hyperparams_dir is not None else zoo_hyperparams_dir()
+    folder = Path(hyperparams_dir).absolute() if hyperparams_dir is not None else zoo_hyperparams_dir()
     unknown = sorted(set(arm.skill_kwargs) - set(arm.skills))
     if unknown:
         raise TreeSpecError(f"arm {arm.name!r}: skill_kwargs for {unknown}, which are not among its skills {list(arm.skills)}")

@@ -22,7 +22,6 @@ from sb3_skilltree.naf.policies import (
     MlpPolicy,
     MultiInputPolicy,
     NAFNetwork,
-    NAFOutput,
     NAFPolicy,
     drop_removed_options,
     removed_option_error,
@@ -325,9 +324,11 @@ class NAF(OffPolicyAlgorithm):
         # Update learning rate according to lr schedule
         self._update_learning_rate(self.policy.optimizer)
 
-        # The minibatches' outputs stay on the device; their statistics are computed once after the loop
+        if gradient_steps < 1:  # SB3 calls train() only with updates to do; nothing to do or log otherwise
+            return
+        # The logged outputs of the minibatches stay on the device (detached); their statistics are computed after the loop
         losses: list[float] = []
-        batch_outputs: list[NAFOutput] = []
+        batch_stats: list[tuple[th.Tensor, ...]] = []
         for step in range(gradient_steps):
             # Sample a random minibatch of N transitions from R (Algorithm 1)
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
@@ -372,12 +373,12 @@ class NAF(OffPolicyAlgorithm):
                     th._foreach_copy_(self.batch_norm_stats_target, self.batch_norm_stats)
 
             losses.append(loss_value)
-            batch_outputs.append(output)
+            batch_stats.append(tuple(getattr(output, key).detach() for key in STAT_FIELDS))
 
         # The logged statistics of the whole call, from its minibatches together: a few ops per call, not per update
         self._n_updates += gradient_steps
         with th.no_grad():
-            values, advantages, log_dets, mus = (th.cat([getattr(o, key) for o in batch_outputs]) for key in STAT_FIELDS)
+            values, advantages, log_dets, mus = (th.cat(field) for field in zip(*batch_stats, strict=True))
             stats = th.stack(
                 (values.mean(), advantages.mean(), log_dets.mean(), (mus.abs() > MU_SATURATION).float().mean())
             ).cpu()
