@@ -44,6 +44,7 @@ HalfCheetah-v5: &cheetah-tuned
 SkillTree/CheetahWalk-v0:
   <<: *cheetah-tuned
 
+# HalfCheetah-v5's entry measured no better here (30k, 3 seeds): docs/results.md, the jump section
 SkillTree/CheetahBox-v0:
   <<: *cheetah-defaults
 
