@@ -1,7 +1,7 @@
 import pytest
 
 from sb3_skilltree.experiments import get_experiment
-from sb3_skilltree.experiments.report import ratio_table
+from sb3_skilltree.experiments.report import group_table, ratio_table
 
 
 def fake_results(**arms):
@@ -85,3 +85,24 @@ def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():
     assert mid[1] == "80,000 / 80,000" and mid[3].startswith("3.00x [")
     tiny = rows[expected.index(("tree_tiny", "ddpg_equal_tiny"))]
     assert tiny[1] == "40,000 / 40,000" and tiny[3].startswith("2.00x [")
+
+
+def test_group_table_leaves_out_a_figure_some_runs_lack():
+    # Two skill seeds' "walk alone" arms, one run each; a walker that never finishes has no steps to finish
+    steps_v1 = get_experiment("steps_v1")
+    final = {
+        "success": 0.0,
+        "tall_cleared": 0.1,
+        "low_cleared": 0.3,
+        "flips_per_100m": 1.0,
+        "finish_steps": None,
+        "return": 1.0,
+    }
+    results = {
+        "walk_alone": [{"seed": 0, "final": final}],
+        "walk_alone_s1": [{"seed": 0, "final": {**final, "finish_steps": 173.0}}],
+    }
+    table = group_table(steps_v1, results)
+    assert table is not None
+    row = next(line for line in table.splitlines() if line.startswith("| walk alone |"))
+    assert "173.0 (n=1, no CI)" in row

@@ -147,8 +147,13 @@ def group_table(experiment: Experiment, results: dict[str, list[dict[str, Any]]]
             continue
         cells = [group, str(len(names)), ",".join(map(str, seed_sets[0]))]
         for metric in experiment.metrics:
-            scores = np.array([[r["final"][metric] for r in results[name]] for name in names]).T  # (seeds, arms)
-            cells.append(_cell(scores, 1 if metric.endswith(("return", "steps")) else 2))
+            values = [[r["final"][metric] for r in results[name]] for name in names]
+            digits = 1 if metric.endswith(("return", "steps")) else 2
+            if any(v is None for row in values for v in row):
+                # A figure some runs lack (no finish: no steps to finish): over the runs that have it, not by arm
+                cells.append(_cell([v for row in values for v in row], digits))
+            else:
+                cells.append(_cell(np.array(values, dtype=float).T, digits))  # (seeds, arms)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
