@@ -180,8 +180,7 @@ class NAFNetwork(BasePolicy):
         """
         n = self.action_dim
         if not self.share_trunk:
-            diagonal, lower = self.l_net(latent).split((n, n * (n - 1) // 2), dim=1)
-            return self.value_net(latent), self.mu_net(latent), diagonal, lower
+            return self.value_net(latent), self.mu_net(latent), *self._l_entries(latent)
         heads = (self.value_net, self.mu_net, self.l_net)
         weight = th.cat([head.weight for head in heads])  # type: ignore[misc]
         bias = th.cat([head.bias for head in heads])  # type: ignore[misc]
@@ -193,9 +192,16 @@ class NAFNetwork(BasePolicy):
         :param latent: Trunk output (the features themselves when the heads are separate)
         :return: L(x) of shape (batch, n, n) and log diag L(x) of shape (batch, n)
         """
+        return self._cholesky_from_entries(*self._l_entries(latent))
+
+    def _l_entries(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :param latent: Trunk output (the features themselves when the heads are separate)
+        :return: The L head's n pre-exp diagonal entries and its n(n-1)/2 strictly lower ones
+        """
         n = self.action_dim
         diagonal, lower = self.l_net(latent).split((n, n * (n - 1) // 2), dim=1)
-        return self._cholesky_from_entries(diagonal, lower)
+        return diagonal, lower
 
     def _cholesky_from_entries(self, diagonal: th.Tensor, lower: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """
