@@ -9,6 +9,7 @@ Example::
 
     python benchmarks/update_speed.py --rounds 5 --block 200 --threads 1
     python benchmarks/update_speed.py --rounds 5 --block 200 --threads 1 --breakdown  # and where NAF's time goes
+    python benchmarks/update_speed.py --rounds 5 --block 200 --threads 1 --ddpg-gather  # DDPG on NAF's buffer too
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from stable_baselines3 import DDPG
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 
+from sb3_skilltree.common.buffers import GatherReplayBuffer
 from sb3_skilltree.naf import NAF
 
 
@@ -77,10 +79,12 @@ def make_models(args: argparse.Namespace) -> dict[str, BaseAlgorithm]:
     # NAF's default optimizer is fused Adam; --ddpg-fused gives DDPG the same, to separate that gain from the rest
     ddpg_kwargs = dict(net_kwargs, optimizer_kwargs=dict(fused=True)) if args.ddpg_fused else dict(net_kwargs)
     common = dict(buffer_size=args.buffer, batch_size=args.batch, learning_starts=0, seed=0, device="cpu")
+    # NAF's default buffer is GatherReplayBuffer; --ddpg-gather gives DDPG the same, to separate that gain too
+    ddpg_buffer = dict(replay_buffer_class=GatherReplayBuffer) if args.ddpg_gather else {}
     models: dict[str, BaseAlgorithm] = {
         "NAF": NAF("MlpPolicy", ShapeEnv(), policy_kwargs=dict(net_kwargs, share_trunk=True), **common),
         "NAF-separate": NAF("MlpPolicy", ShapeEnv(), policy_kwargs=dict(net_kwargs, share_trunk=False), **common),
-        "DDPG": DDPG("MlpPolicy", ShapeEnv(), policy_kwargs=ddpg_kwargs, **common),
+        "DDPG": DDPG("MlpPolicy", ShapeEnv(), policy_kwargs=ddpg_kwargs, **ddpg_buffer, **common),
     }
     rng = np.random.default_rng(0)
     for model in models.values():
@@ -178,6 +182,7 @@ def main() -> None:
     parser.add_argument("--net-arch", type=int, nargs="+", default=[256, 256], help="Hidden widths (both algorithms)")
     parser.add_argument("--buffer", type=int, default=10_000, help="Random transitions in each replay buffer")
     parser.add_argument("--ddpg-fused", action="store_true", help="Give DDPG fused Adam too (NAF's default)")
+    parser.add_argument("--ddpg-gather", action="store_true", help="Give DDPG GatherReplayBuffer too (NAF's default)")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     parser.add_argument("--breakdown", action="store_true", help="Also time the parts of NAF's update")
     args = parser.parse_args()
@@ -197,7 +202,7 @@ def main() -> None:
     medians = {name: statistics.median(r) for name, r in rates.items()}
     print(
         f"\nnet_arch={args.net_arch} batch={args.batch} threads={args.threads} rounds={args.rounds} block={args.block} "
-        f"ddpg_fused={args.ddpg_fused}"
+        f"ddpg_fused={args.ddpg_fused} ddpg_gather={args.ddpg_gather}"
     )
     for name, med in medians.items():
         print(f"{name:>13}: median {med:8.1f} updates/s  (min {min(rates[name]):.1f}, max {max(rates[name]):.1f})")

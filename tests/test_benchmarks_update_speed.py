@@ -41,7 +41,7 @@ def test_breakdown_prints_the_parts_and_restores_what_it_wrapped(monkeypatch, ca
 
 def test_segment_timer_parts_add_up_to_the_total() -> None:
     benchmark = load_benchmark()
-    args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "buffer": 64, "batch": 8})()
+    args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "ddpg_gather": False, "buffer": 64, "batch": 8})()
     model = benchmark.make_models(args)["NAF"]
     parts = benchmark.SegmentTimer(model).run(gradient_steps=4, batch_size=8)
     assert set(parts) == {*benchmark.SegmentTimer.PARTS, "rest", "total"}
@@ -49,3 +49,12 @@ def test_segment_timer_parts_add_up_to_the_total() -> None:
     assert abs(sum(value for part, value in parts.items() if part != "total") - parts["total"]) < 1e-6
     # the wrappers are gone: the instance attributes were removed again
     assert "sample" not in vars(model.replay_buffer) and "evaluate" not in vars(model.policy.naf_net)
+
+
+@pytest.mark.parametrize("ddpg_gather", [False, True])
+def test_ddpg_gets_nafs_buffer_only_when_asked(ddpg_gather: bool) -> None:
+    benchmark = load_benchmark()
+    args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "ddpg_gather": ddpg_gather, "buffer": 64, "batch": 8})()
+    models = benchmark.make_models(args)
+    assert type(models["NAF"].replay_buffer) is benchmark.GatherReplayBuffer
+    assert (type(models["DDPG"].replay_buffer) is benchmark.GatherReplayBuffer) is ddpg_gather

@@ -1,1 +1,1 @@
-"""Building blocks shared across the package: argument checks, package paths, torch layers."""
+"""Building blocks shared across the package: argument checks, package paths, torch layers, a replay buffer."""

@@ -16,6 +16,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import get_parameters_by_name
 from torch.nn import functional as F
 
+from sb3_skilltree.common.buffers import GatherReplayBuffer
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
 from sb3_skilltree.naf.policies import (
     REMOVED_OPTIONS,
@@ -110,7 +111,8 @@ class NAF(OffPolicyAlgorithm):
     :param action_noise: The action noise type (None by default), e.g. ``NormalActionNoise`` or
         ``OrnsteinUhlenbeckActionNoise``; added to the (scaled) action, also on top of NAF-P noise.
     :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
-        If ``None``, it will be automatically selected.
+        If ``None``: ``GatherReplayBuffer`` (SB3's ``ReplayBuffer`` samples, bit for bit, with fewer copies) when
+        ``n_steps=1`` and the observations are not a ``Dict``, else SB3's choice.
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
         at a cost of more complexity.
@@ -253,6 +255,10 @@ class NAF(OffPolicyAlgorithm):
         self.policy_kwargs = drop_removed_options(self.policy_kwargs)
         removed = {name: self.__dict__.pop(name) for name in REMOVED_OPTIONS if name in self.__dict__}
         drop_removed_options(removed)
+        # The minibatches SB3's ReplayBuffer would sample, gathered faster; n-step returns and Dict observations keep
+        # SB3's own buffers
+        if self.replay_buffer_class is None and self.n_steps == 1 and not isinstance(self.observation_space, spaces.Dict):
+            self.replay_buffer_class = GatherReplayBuffer
         super()._setup_model()
         self._create_aliases()
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996

@@ -1,0 +1,62 @@
+"""A replay buffer that samples SB3's minibatches with fewer copies: NAF's default buffer."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class GatherReplayBuffer(ReplayBuffer):
+    """
+    SB3's ``ReplayBuffer`` with a faster ``sample``: the same random draws and the same samples, bit for bit.
+
+    SB3 picks the sampled rows with two-dimensional fancy indexing (``array[batch_inds, env_indices]``) and copies
+    each picked array once more into a tensor (``th.tensor``). Here the ``(buffer_size, n_envs, ...)`` arrays are
+    viewed as ``(buffer_size * n_envs, ...)`` and the rows taken with one ``np.take`` per field, whose fresh result a
+    CPU tensor then shares (``th.from_numpy``, no copy; other devices get one transfer). The index draws
+    (``np.random.randint`` for the rows, then for the envs) are SB3's, in SB3's order, so a seeded run samples exactly
+    the minibatches it would with ``ReplayBuffer``; dtypes, shapes, the timeout handling and ``VecNormalize``
+    normalisation are SB3's too. Storage, ``add``, saving and loading are inherited unchanged, so a pickled
+    ``ReplayBuffer`` and this one hold the same data.
+
+    Same constructor as ``ReplayBuffer`` (``buffer_size``, ``observation_space``, ``action_space``, ``device``,
+    ``n_envs``, ``optimize_memory_usage``, ``handle_timeout_termination``).
+    """
+
+    def _take(self, array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """
+        :param array: One of the buffer's ``(buffer_size, n_envs, ...)`` arrays
+        :param rows: Flat row indices ``batch_ind * n_envs + env_ind``
+        :return: The picked entries, a new array of shape ``(len(rows), ...)``
+        """
+        return array.reshape(self.buffer_size * self.n_envs, *array.shape[2:]).take(rows, axis=0)
+
+    def _to_tensor(self, array: np.ndarray) -> th.Tensor:
+        # ``array`` is a fresh result of ``np.take``: on the CPU the tensor can share it
+        if self.device.type == "cpu":
+            return th.from_numpy(array)
+        return th.as_tensor(array, device=self.device)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        # Sample randomly the env idx (SB3's draw, after the rows' draw in ``sample``)
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        rows = batch_inds * self.n_envs + env_indices
+
+        if self.optimize_memory_usage:
+            # obs and next_obs share one array: the next observation is the next row's
+            next_obs = self._take(self.observations, ((batch_inds + 1) % self.buffer_size) * self.n_envs + env_indices)
+        else:
+            next_obs = self._take(self.next_observations, rows)
+
+        data = (
+            self._normalize_obs(self._take(self.observations, rows), env),
+            self._take(self.actions, rows),
+            self._normalize_obs(next_obs, env),
+            # Only use dones that are not due to timeouts (timeouts are all False without timeout handling)
+            (self._take(self.dones, rows) * (1 - self._take(self.timeouts, rows))).reshape(-1, 1),
+            self._normalize_reward(self._take(self.rewards, rows).reshape(-1, 1), env),
+        )
+        return ReplayBufferSamples(*(self._to_tensor(np.ascontiguousarray(array)) for array in data))

@@ -1,0 +1,106 @@
+"""GatherReplayBuffer samples what SB3's ReplayBuffer samples, draw for draw, and NAF uses it by default."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from sb3_skilltree.common.buffers import GatherReplayBuffer
+from sb3_skilltree.naf import NAF
+from tests.test_naf_run import DictPointEnv
+
+OBS_SPACE = spaces.Box(-np.inf, np.inf, (5,), np.float64)
+ACTION_SPACE = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+
+def filled_pair(
+    n_envs: int, optimize_memory_usage: bool, n_added: int, buffer_size: int = 40
+) -> tuple[ReplayBuffer, GatherReplayBuffer]:
+    """SB3's buffer and the gathering one, given the same transitions (some of them ended by timeouts)."""
+    kwargs = dict(n_envs=n_envs, optimize_memory_usage=optimize_memory_usage, handle_timeout_termination=True)
+    if optimize_memory_usage:
+        kwargs["handle_timeout_termination"] = False  # SB3 refuses the two together
+    buffers = (
+        ReplayBuffer(buffer_size, OBS_SPACE, ACTION_SPACE, **kwargs),
+        GatherReplayBuffer(buffer_size, OBS_SPACE, ACTION_SPACE, **kwargs),
+    )
+    rng = np.random.default_rng(0)
+    for _ in range(n_added):
+        obs, next_obs = rng.standard_normal((2, n_envs, 5))
+        action = rng.uniform(-1, 1, (n_envs, 2)).astype(np.float32)
+        reward, done = rng.standard_normal(n_envs), rng.random(n_envs) < 0.3
+        infos = [{"TimeLimit.truncated": bool(flag)} for flag in rng.random(n_envs) < 0.5]
+        for buffer in buffers:
+            buffer.add(obs, next_obs, action, reward, done, infos)
+    return buffers
+
+
+def assert_same_samples(reference, gathered) -> None:
+    for name in ("observations", "actions", "next_observations", "dones", "rewards"):
+        expected, got = getattr(reference, name), getattr(gathered, name)
+        assert got.dtype == expected.dtype and got.shape == expected.shape, name
+        assert th.equal(got, expected), name
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+@pytest.mark.parametrize("optimize_memory_usage", [False, True])
+@pytest.mark.parametrize("n_added", [25, 97])  # partly filled, and wrapped around
+def test_samples_are_sb3s_bit_for_bit(n_envs: int, optimize_memory_usage: bool, n_added: int) -> None:
+    reference, gathered = filled_pair(n_envs, optimize_memory_usage, n_added)
+    for seed in range(5):
+        np.random.seed(seed)
+        expected, next_draw = reference.sample(16), np.random.randint(1 << 30)
+        np.random.seed(seed)
+        assert_same_samples(expected, gathered.sample(16))
+        assert np.random.randint(1 << 30) == next_draw  # it drew the same random numbers
+
+
+def test_timeouts_are_not_terminations() -> None:
+    _, gathered = filled_pair(1, False, 30)
+    np.random.seed(0)
+    sample = gathered.sample(256)
+    rows = np.random.RandomState(0).randint(0, 30, size=256)
+    expected = gathered.dones[rows, 0] * (1 - gathered.timeouts[rows, 0])
+    assert np.array_equal(sample.dones.numpy().ravel(), expected)
+    assert 0 < expected.sum() < gathered.dones[rows, 0].sum()  # some dones were timeouts
+
+
+def test_samples_are_normalised_like_sb3s() -> None:
+    reference, gathered = filled_pair(2, False, 30)
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")] * 2))
+    venv.obs_rms.mean, venv.obs_rms.var = np.arange(5.0), np.arange(1.0, 6.0)
+    venv.ret_rms.var = np.array(4.0)
+    venv.observation_space = OBS_SPACE
+    np.random.seed(1)
+    expected = reference.sample(8, env=venv)
+    np.random.seed(1)
+    assert_same_samples(expected, gathered.sample(8, env=venv))
+    assert not th.equal(expected.rewards, th.from_numpy(reference.rewards[:8, :1]))  # it did normalise
+
+
+def test_samples_do_not_alias_the_storage() -> None:
+    _, gathered = filled_pair(1, False, 30)
+    sample = gathered.sample(4)
+    before = gathered.observations.copy()
+    sample.observations.add_(1.0)
+    sample.rewards.add_(1.0)
+    assert np.array_equal(gathered.observations, before)
+
+
+def test_naf_samples_with_it_by_default_and_keeps_sb3s_buffer_otherwise() -> None:
+    assert type(NAF("MlpPolicy", "Pendulum-v1").replay_buffer) is GatherReplayBuffer
+    assert type(NAF("MlpPolicy", "Pendulum-v1", replay_buffer_class=ReplayBuffer).replay_buffer) is ReplayBuffer
+    assert type(NAF("MlpPolicy", "Pendulum-v1", n_steps=3).replay_buffer) is NStepReplayBuffer
+    assert type(NAF("MultiInputPolicy", DictPointEnv()).replay_buffer) is DictReplayBuffer
+
+
+def test_naf_trains_exactly_as_with_sb3s_buffer() -> None:
+    kwargs = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]), seed=0)
+    weights = []
+    for buffer_class in (ReplayBuffer, None):
+        model = NAF("MlpPolicy", "Pendulum-v1", replay_buffer_class=buffer_class, **kwargs).learn(400)
+        weights.append([param.detach().clone() for param in model.policy.parameters()])
+    assert all(th.equal(a, b) for a, b in zip(*weights, strict=True))
