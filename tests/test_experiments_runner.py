@@ -66,7 +66,7 @@ def test_every_experiment_passes_its_own_checks(tmp_path):
 
 
 def test_the_paper_experiments_are_all_there():
-    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "steps", "steps_tall", "steps_v1"}
+    assert set(EXPERIMENTS) == {"walk", "slope", "jump", "box", "steps", "steps_tall", "steps_v1"}
     jump = get_experiment("jump")
     assert {a.env_kwargs["reward_mode"] for a in jump.arms} == {"dense", "box_bonus", "jump", "no_torque", "sparse"}
     assert {a.algorithm for a in jump.arms} == {"DDPG", "NAF"}

@@ -8,6 +8,7 @@ from sb3_skilltree.common import paths
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
+from sb3_skilltree.wrappers import ScaleReward
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -355,3 +356,17 @@ def test_hyperparameters_are_checked_before_any_training(tmp_path):
     text += "     overrides: {noise_std: 0.3}}\n"
     with pytest.raises(TreeSpecError, match=r"node 'x': .*noise_std needs a noise_type"):
         load_tree_spec(write(tmp_path, text))
+
+
+def test_an_env_wrapper_override_is_checked_as_in_a_zoo_file(tmp_path):
+    node = "  x: {algorithm: ddpg, course: SkillTree/CheetahWalk-v0, steps: 5, hyperparams: hp.yml,\n"
+    wrapper = "     overrides: {env_wrapper: [{sb3_skilltree.wrappers.ScaleReward: {scale: 0.1}}]}}\n"
+    spec = load_tree_spec(write(tmp_path, "root: x\nnodes:" + LEAVES + node + wrapper))
+    assert node_setup(spec.nodes["x"], 6).wrappers == [(ScaleReward, {"scale": 0.1})]
+    with pytest.raises(TreeSpecError, match=r"node 'x': .*env_wrapper.*os\.system"):
+        load_tree_spec(
+            write(
+                tmp_path,
+                "root: x\nnodes:" + LEAVES + node + wrapper.replace("sb3_skilltree.wrappers.ScaleReward", "os.system"),
+            )
+        )

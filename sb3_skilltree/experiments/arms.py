@@ -44,6 +44,10 @@ class Arm:
     :param skill_kwargs: per shipped skill, more keys of its pretrained node (``termination``, ``max_steps``)
     :param shipped: a shipped skill evaluated as it is, not trained (``algorithm`` and ``steps`` then say how it was
         trained, for the tables); such an arm has one seed's run, whatever the seed
+    :param init_from: another flat arm of the experiment, same algorithm and network, whose finished run of the same
+        seed each run of this arm starts from (its final networks and optimiser state; the replay buffer starts
+        empty), as a tree node's ``init_from`` does; its runs go after that arm's and its steps count in this arm's
+        whole budget
     """
 
     name: str
@@ -62,6 +66,7 @@ class Arm:
     node_kwargs: dict[str, Any] = field(default_factory=dict)
     skill_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
     shipped: str | None = None
+    init_from: str | None = None
 
     @property
     def is_meta(self) -> bool:
@@ -117,6 +122,35 @@ class Experiment:
             if arm.name == name:
                 return arm
         raise ValueError(f"experiment {self.name!r} has no arm {name!r}; arms: {[a.name for a in self.arms]}")
+
+    def fine_tuned_from(self, arm: Arm) -> list[Arm]:
+        """The arms whose runs ``arm``'s runs start from, nearest first: its ``init_from``, that arm's, and so on.
+
+        :param arm: one of the experiment's arms
+        :raises ValueError: an ``init_from`` that names no arm of the experiment, or a cycle (naming the arms)
+        """
+        chain: list[Arm] = []
+        current = arm
+        while current.init_from is not None:
+            names = [a.name for a in self.arms]
+            if current.init_from not in names:
+                raise ValueError(
+                    f"experiment {self.name!r}, arm {current.name!r}: init_from {current.init_from!r} is not one of its "
+                    f"arms {names} (with --arms, name that arm too: its finished runs are not rerun)"
+                )
+            current = self.arm(current.init_from)
+            if current.name in {arm.name, *(a.name for a in chain)}:
+                cycle = " -> ".join([arm.name, *(a.name for a in chain), current.name])
+                raise ValueError(f"experiment {self.name!r}: the arms' init_from form a cycle: {cycle}")
+            chain.append(current)
+        return chain
+
+    def earlier_steps(self, arm: Arm) -> int:
+        """Low-level steps the runs an arm's run starts from cost (its :meth:`fine_tuned_from` chain; 0 without).
+
+        :param arm: one of the experiment's arms
+        """
+        return sum(base.steps for base in self.fine_tuned_from(arm))
 
     def with_steps(self, steps: int) -> Experiment:
         """The experiment with every flat arm's budget set to ``steps`` (meta arms: ``steps // option_steps``).

@@ -73,6 +73,47 @@ def _jump() -> Experiment:
     )
 
 
+#: What NAF's walker trains with besides its course's NAF entry (HalfCheetah-v5's): a run fine-tuning it keeps the
+#: network (so that the weights fit), the updates per step and the learner's reward scale.
+NAF_WALKER: dict[str, Any] = {
+    "policy_kwargs": {"net_arch": [400, 300], "batch_norm": True},
+    "gradient_steps": 2,
+    "env_wrapper": [{"sb3_skilltree.wrappers.ScaleReward": {"scale": 0.1}}],
+}
+
+
+def _box() -> Experiment:
+    walk, box, drawn = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0", {"box_height": None}
+    tuning: dict[str, dict[str, Any]] = {"DDPG": {}, "NAF": NAF_WALKER}
+    walkers = tuple(
+        Arm(f"{algo.lower()}_walk", f"{algo} walker", algo, walk, 30_000, TRAIN_KWARGS, overrides=SHORT_RUN, group="walker")
+        for algo in ("DDPG", "NAF")
+    )
+    jumpers = tuple(
+        Arm(
+            f"{algo.lower()}_box",
+            f"{algo} walker fine-tuned on boxes",
+            algo,
+            box,
+            30_000,
+            {**drawn, **TRAIN_KWARGS},
+            eval_kwargs=drawn,
+            overrides={"learning_starts": 1000, **tuning[algo]},
+            group="jumper",
+            init_from=f"{algo.lower()}_walk",
+        )
+        for algo in ("DDPG", "NAF")
+    )
+    return Experiment(
+        name="box",
+        title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
+        paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
+        arms=(*walkers, *jumpers),
+        metrics=("return", "obstacles_cleared", "success", "flipped"),
+        final_episodes=20,
+    )
+
+
 def _steps_comparison(
     name: str, title: str, paper_claim: str, course_kwargs: dict[str, Any], equal_seeds: tuple[int, ...] | None
 ) -> Experiment:
@@ -238,7 +279,9 @@ def _steps_v1() -> Experiment:
     )
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_walk(), _slope(), _jump(), _steps(), _steps_tall(), _steps_v1())}
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e for e in (_walk(), _slope(), _jump(), _box(), _steps(), _steps_tall(), _steps_v1())
+}
 
 
 def get_experiment(name: str) -> Experiment:

@@ -49,10 +49,11 @@ def export_run_skill(
     path = Path(path)
     name = path.name.removesuffix(".skill.pt")
     figures = {key: value for key, value in result["final"].items() if value is not None}
+    arms = " ".join(a.name for a in [*reversed(experiment.fine_tuned_from(arm)), arm])  # the runs it starts from first
     return save_skill(
         Skill(model, name, max_steps),
         path,
-        training_command=f"python -m sb3_skilltree.experiments {experiment.name} --arms {arm.name} --seeds {seed}",
+        training_command=f"python -m sb3_skilltree.experiments {experiment.name} --arms {arms} --seeds {seed}",
         course=arm.course,
         env_kwargs=arm.env_kwargs,
         seed=seed,

@@ -90,6 +90,13 @@ def _pending(experiment: Experiment, jobs: list[tuple[Arm, int]], runs_dir: str 
     return todo
 
 
+def _waves(experiment: Experiment, todo: list[tuple[Arm, int]]) -> list[list[tuple[Arm, int]]]:
+    """``todo`` in waves by the length of each arm's ``init_from`` chain: a wave's runs start from earlier waves' (or
+    already finished) runs, and keep ``todo``'s order."""
+    depth = {arm.name: len(experiment.fine_tuned_from(arm)) for arm, _ in todo}
+    return [[job for job in todo if depth[job[0].name] == level] for level in sorted(set(depth.values()))]
+
+
 def run_experiment(
     experiment: Experiment,
     seeds: Sequence[int] | None = None,
@@ -147,19 +154,21 @@ def run_experiment(
     )
     driver = driver_id()
     tensorboard = None if tensorboard_log is None else str(tensorboard_log)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    if backend == "ray" and todo:
-        run_on_ray(
-            experiment, todo, runs_dir, driver, address, cpus_per_run, max_retries, checkpoint_freq, progress_bar,
-            tensorboard, lease_ttl, heartbeat, log,
-        )  # fmt: skip
-    elif workers == 1:
-        for arm, seed in todo:
-            attempt_run(
-                experiment, arm, seed, runs_dir, driver, checkpoint_freq, progress_bar, 0, tensorboard, lease_ttl, heartbeat
-            )
-    elif todo:
-        _run_pool(experiment, todo, runs_dir, workers, checkpoint_freq, progress_bar, tensorboard, driver)
+    for wave in _waves(experiment, todo):  # runs that start from others' (init_from) go after them
+        count = max(1, min(workers or os.cpu_count() or 1, len(wave)))
+        if backend == "ray":
+            run_on_ray(
+                experiment, wave, runs_dir, driver, address, cpus_per_run, max_retries, checkpoint_freq, progress_bar,
+                tensorboard, lease_ttl, heartbeat, log,
+            )  # fmt: skip
+        elif count == 1:
+            for arm, seed in wave:
+                attempt_run(
+                    experiment, arm, seed, runs_dir, driver, checkpoint_freq, progress_bar, 0, tensorboard, lease_ttl,
+                    heartbeat,
+                )  # fmt: skip
+        else:
+            _run_pool(experiment, wave, runs_dir, count, checkpoint_freq, progress_bar, tensorboard, driver)
     return [json.loads((run_dir(runs_dir, experiment, a, s) / RESULT).read_text()) for a, s in jobs]
 
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from sb3_skilltree.experiments.aggregate import aggregate, ratio_ci
-from sb3_skilltree.experiments.arms import Experiment, skill_training_steps, whole_budget
+from sb3_skilltree.experiments.arms import Experiment, whole_budget
 from sb3_skilltree.experiments.paired import choice_table, group_figures_table, paired_table, plot_choices
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 from sb3_skilltree.experiments.training import EVAL_FIELDS
@@ -77,10 +77,12 @@ def load_curves(experiment: Experiment, runs_dir: str | Path, seeds: list[int], 
 
 
 def _budget(runs: list[dict[str, Any]]) -> str:
-    """Mean low-level steps of the runs, plus what training the shipped skills they use or come from cost."""
+    """Mean low-level steps of the runs, plus what training the shipped skills they use or come from (or the runs
+    they start from, ``init_from``) cost."""
     own = float(np.mean([r["low_level_steps"] for r in runs]))
     skills = int(runs[0].get("skill_training_steps", 0))
-    what = "earlier nodes" if runs[0]["arm"].get("shipped") else "skills"
+    arm = runs[0]["arm"]
+    what = "earlier nodes" if arm.get("shipped") else f"{arm['init_from']} runs" if arm.get("init_from") else "skills"
     return f"{own:.0f} (+{skills} {what} = {own + skills:.0f})" if skills else f"{own:.0f}"
 
 
@@ -172,7 +174,8 @@ def plot_curves(
     :param results: :func:`load_results`
     :param path: the PNG to write
     :param skills_counted: put a meta-controller's curve at its whole budget (its skills' training steps added to its
-        own), so that each point faces flat agents that cost as many low-level steps
+        own; an ``init_from`` arm's, the runs' it starts from), so that each point faces agents that cost as many
+        low-level steps
     """
     import matplotlib
 
@@ -190,7 +193,7 @@ def plot_curves(
         steps = sorted(set.intersection(*(set(c) for c in curves.values())))
         if not steps:
             continue
-        offset = skill_training_steps(arm) if skills_counted else 0
+        offset = int(results[arm.name][0].get("skill_training_steps", 0)) if skills_counted else 0
         xs = [offset + np.mean([curves[s][t]["low_level_steps"] for s in curves]) for t in steps]
         for axis, metric in zip(axes[0], metrics, strict=True):
             stats = np.array([aggregate([curves[s][t][metric] for s in curves]) for t in steps])
@@ -317,7 +320,7 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
     if figure and any(results.values()):
         png = plot_curves(experiment, runs_dir, results, out / "report.png")
         parts += ["", f"![learning curves]({png.name})"]
-        if any(skill_training_steps(arm) for arm in experiment.arms):
+        if any(runs and runs[0].get("skill_training_steps") for runs in results.values()):
             png = plot_curves(experiment, runs_dir, results, out / "report_budget.png", skills_counted=True)
             parts += ["", "The same curves with each tree's skills' training steps added to its own:", ""]
             parts += [f"![learning curves at the whole budget]({png.name})"]

@@ -45,7 +45,7 @@ from sb3_skilltree.options import load_skill, read_low_level_steps
 
 RESULT = "result.json"
 #: Arm fields that only shape training: a ``shipped`` arm (evaluated as it is) must leave them empty.
-SHIPPED_IGNORES = ("env_kwargs", "overrides", "node_kwargs", "skill_kwargs", "budget_of", "seeds")
+SHIPPED_IGNORES = ("env_kwargs", "overrides", "node_kwargs", "skill_kwargs", "budget_of", "seeds", "init_from")
 
 
 def run_dir(runs_dir: str | Path, experiment: Experiment, arm: Arm, seed: int) -> Path:
@@ -127,6 +127,37 @@ def _check_arm(experiment: Experiment, arm: Arm) -> None:
         )
 
 
+def _spaces(arm: Arm) -> tuple[gym.Space, gym.Space]:
+    env = gym.make(arm.course, **arm.env_kwargs)
+    spaces = env.observation_space, env.action_space
+    env.close()
+    return spaces
+
+
+def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None) -> None:
+    """An ``init_from`` arm starts from a flat arm of the same algorithm, spaces and network that runs its seeds."""
+    where = f"experiment {experiment.name!r}, arm {arm.name!r}"
+    base = experiment.fine_tuned_from(arm)[0]  # raises on an unknown arm or a cycle
+    if arm.is_meta or base.is_meta or not base.trains:
+        raise ValueError(f"{where}: init_from {base.name!r}: both arms must train flat agents (no skills, not shipped)")
+    if base.algorithm != arm.algorithm:
+        raise ValueError(f"{where}: init_from {base.name!r} trains {base.algorithm}, this arm {arm.algorithm}: must match")
+    if _spaces(base) != _spaces(arm):
+        raise ValueError(
+            f"{where}: init_from {base.name!r}: its course's spaces {_spaces(base)} differ from this arm's {_spaces(arm)}"
+        )
+    n_actions = int(np.prod(_spaces(arm)[1].shape))  # type: ignore[arg-type]
+    nets = [arm_setup(a, n_actions, experiment.hyperparams_dir)[2].get("policy_kwargs") for a in (base, arm)]
+    if nets[0] != nets[1]:
+        raise ValueError(
+            f"{where}: init_from {base.name!r}: its policy_kwargs {nets[0]} differ from this arm's {nets[1]}, so its "
+            "weights do not fit; set the same policy_kwargs in this arm's overrides"
+        )
+    missing = sorted(set(arm_seeds(experiment, arm, seeds)) - set(arm_seeds(experiment, base, seeds)))
+    if missing:
+        raise ValueError(f"{where}: seeds {missing} have no run of init_from {base.name!r} to start from")
+
+
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
     """A finished or interrupted run in the folder must have been asked for the same budget."""
     folder = run_dir(runs_dir, experiment, arm, seed)
@@ -152,14 +183,17 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     :param runs_dir: root of all runs
     :raises TypeError: a seed, an evaluation count or a budget that is not an integer
     :raises ValueError: no seeds, a negative or repeated one, a count or budget < 1, repeated arms, an unregistered
-        course, an unknown algorithm, bad env kwargs, a missing skill file, or a finished or interrupted run with a
-        different budget
+        course, an unknown algorithm, bad env kwargs, a missing skill file, an ``init_from`` whose runs cannot start this
+        arm's (another algorithm, course spaces or network, missing seeds, a cycle), or a finished or interrupted run
+        with a different budget
     :raises HyperparameterError: a bad zoo entry or override (naming the file, key and allowed keys)
     """
     _check_seeds(experiment, seeds)
     _check_numbers(experiment)
     for arm in experiment.arms:
         _check_arm(experiment, arm)
+        if arm.init_from is not None:
+            _check_init_from(experiment, arm, seeds)
         for seed in arm_seeds(experiment, arm, seeds):
             _check_run_folder(experiment, arm, seed, runs_dir)
 
@@ -248,15 +282,16 @@ def run_one(
     directory = run_dir(runs_dir, experiment, arm, seed)
     if (directory / RESULT).is_file():
         return json.loads((directory / RESULT).read_text())
+    checkpoint = read_checkpoint(directory / "checkpoints")
+    start_from = _start_from(experiment, arm, seed, runs_dir) if checkpoint is None else None
     directory.mkdir(parents=True, exist_ok=True)
     if not arm.trains:
         return _evaluate_shipped(experiment, arm, directory, lease)
     th.set_num_threads(1)  # runs are parallel processes; small networks gain nothing from intra-op threads
-    checkpoint = read_checkpoint(directory / "checkpoints")
     resume_state = dict(checkpoint.get("extra", {})) if checkpoint else None
     truncate_evaluations(directory / "evaluations.csv", int(checkpoint["num_timesteps"]) if checkpoint else 0)
     tensorboard = None if tensorboard_log is None else str(Path(tensorboard_log) / experiment.name)
-    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard)
+    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard, start_from)
     clock = _RunClock(context, resume_state)
     per_meta_step = arm.option_steps if arm.is_meta else 1  # checkpoint_freq is given in low-level steps
     callbacks = _callbacks(experiment, arm, seed, context, directory, progress_bar, position)
@@ -280,7 +315,7 @@ def run_one(
         "seed": int(seed),
         "steps": arm.steps,
         "low_level_steps": context.counter.steps,
-        "skill_training_steps": skill_training_steps(arm),
+        "skill_training_steps": skill_training_steps(arm) + experiment.earlier_steps(arm),
         "wall_seconds": round(clock.wall_seconds(), 1),
         "final": run_figures(rows),
         "episodes": rows,
@@ -290,6 +325,22 @@ def run_one(
         lease.check()
     _finish(directory, result)
     return result
+
+
+def _start_from(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> Path | None:
+    """The final model of the run an ``init_from`` arm's fresh run starts from (None without ``init_from``).
+
+    :raises RuntimeError: that run has not finished (it must run first; :func:`run_experiment` orders them so)
+    """
+    if arm.init_from is None:
+        return None
+    base = run_dir(runs_dir, experiment, experiment.arm(arm.init_from), seed)
+    if not (base / RESULT).is_file() or not (base / "model.zip").is_file():
+        raise RuntimeError(
+            f"{experiment.name}/{arm.name} seed {seed} starts from {arm.init_from} seed {seed}, which has not finished "
+            f"(no {RESULT} and model.zip in {base}): run that arm first"
+        )
+    return base / "model.zip"
 
 
 def _evaluate_shipped(experiment: Experiment, arm: Arm, directory: Path, lease: Lease | None) -> dict[str, Any]:

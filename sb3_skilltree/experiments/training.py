@@ -93,6 +93,8 @@ class RunContext:
         back to the episodes the checkpoint knows), None for a fresh run
     :param hyperparams_dir: folder of the zoo files
     :param tensorboard_log: the model's TensorBoard folder (None: none)
+    :param start_from: an SB3 ``.zip`` of the same algorithm and network whose parameters (networks and optimisers) a
+        fresh model starts from (the ``init_from`` arm's run; a checkpoint, when resuming, replaces them)
     """
 
     def __init__(
@@ -103,8 +105,9 @@ class RunContext:
         resume_state: dict[str, Any] | None,
         hyperparams_dir: str | None = None,
         tensorboard_log: str | None = None,
+        start_from: Path | None = None,
     ) -> None:
-        self.arm, self.seed, self.tensorboard_log = arm, seed, tensorboard_log
+        self.arm, self.seed, self.tensorboard_log, self.start_from = arm, seed, tensorboard_log, start_from
         self.counter = LowLevelStepCounter(gym.make(arm.course, **arm.env_kwargs))
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
@@ -134,11 +137,14 @@ class RunContext:
         return _count_lines(self.monitor_path)
 
     def make_model(self) -> BaseAlgorithm:
-        """A fresh model on the run's env."""
+        """A fresh model on the run's env (with ``start_from``'s parameters when given)."""
         kwargs = dict(self.kwargs)
         if self.tensorboard_log is not None:
             kwargs["tensorboard_log"] = self.tensorboard_log
-        return self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **kwargs)
+        model = self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **kwargs)
+        if self.start_from is not None:
+            model.set_parameters(str(self.start_from), exact_match=True, device=model.device)
+        return model
 
     def evaluate(
         self, model: BaseAlgorithm, episodes: int, choices: bool = False

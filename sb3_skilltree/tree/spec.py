@@ -18,7 +18,8 @@ Keys of a trained node:
 - ``course``, ``env_kwargs``: the registered env ID it trains on and the kwargs for ``gymnasium.make``;
 - ``hyperparams``: an rl-zoo3 file by name (``ddpg`` is the package's ``zoo_hyperparams/ddpg.yml``, so the spec works
   from an installed wheel) or by a path relative to the spec (``../my_params/ddpg.yml``); the course's entry is
-  used, else its ``default``; ``overrides``: constructor kwargs (or ``noise_type``/``noise_std``) replacing the entry's;
+  used, else its ``default``; ``overrides``: constructor kwargs (or ``noise_type``/``noise_std``/``env_wrapper``)
+  replacing the entry's;
 - ``steps``, ``seed``: the training budget (env steps; meta-steps for a meta-controller) and seed;
 - ``init_from``: another leaf of the same algorithm whose trained weights (and optimiser state) this leaf starts from;
 - ``start_from``: ``{skill: walk, distance: [0.5, 2.5], min_height: 0.45, hand_back_past: 2.0, max_steps: 100}``: every
@@ -85,8 +86,9 @@ TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams"
 LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
 META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill", "observation_extras"}
 PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
-#: rl-zoo3 keys an override may set besides constructor arguments (they build ``action_noise``).
-NOISE_KEYS = frozenset({"noise_type", "noise_std"})
+#: rl-zoo3 keys an override may set besides constructor arguments (the noise keys build ``action_noise``;
+#: ``env_wrapper`` wraps the training env, checked as a zoo file's is).
+ZOO_OVERRIDE_KEYS = frozenset({"noise_type", "noise_std", "env_wrapper"})
 #: Constructor arguments that a spec never sets (the trainer does).
 RESERVED_ARGUMENTS = frozenset({"seed", "replay_buffer_class", "replay_buffer_kwargs"})
 
@@ -117,7 +119,7 @@ def _file(where: str, key: str, value: Any, base_dir: Path, by_name: Any) -> str
 def _check_overrides(where: str, algorithm: str, overrides: Any) -> dict[str, Any]:
     if not isinstance(overrides, Mapping):
         raise TreeSpecError(f"{where}: overrides must be a mapping of constructor arguments, got {overrides!r}")
-    accepted = (constructor_arguments(algorithm_class(algorithm)) - RESERVED_ARGUMENTS) | NOISE_KEYS
+    accepted = (constructor_arguments(algorithm_class(algorithm)) - RESERVED_ARGUMENTS) | ZOO_OVERRIDE_KEYS
     for key in overrides:
         if key not in accepted:
             raise TreeSpecError(f"{where}: {algorithm} does not accept override {key!r}; allowed: {sorted(accepted)}")

@@ -1,0 +1,145 @@
+"""Arms that start from another arm's runs (``Arm.init_from``): order, weights, budget, report and bad input."""
+
+import json
+from dataclasses import replace
+
+import pytest
+import torch as th
+from stable_baselines3 import DDPG
+
+from sb3_skilltree.experiments import Arm, check_experiment, get_experiment, run_experiment, write_report
+from sb3_skilltree.experiments.export import export_run_skill
+from sb3_skilltree.experiments.launch import _waves
+from sb3_skilltree.experiments.runner import run_dir, run_one
+from sb3_skilltree.experiments.training import RunContext, arm_setup
+from sb3_skilltree.options import read_skill_metadata
+from tests.test_experiments_runner import TINY, tiny_experiment
+
+WALK, BOX = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0"
+
+
+def chain_experiment(**changes):
+    """A walker, a jumper fine-tuned from it and one fine-tuned from the jumper, listed last first."""
+    walker = Arm("walk", "walker", "DDPG", WALK, 300, overrides=TINY)
+    jumper = Arm("box", "jumper", "DDPG", BOX, 200, {"box_height": None}, overrides=TINY, init_from="walk")
+    again = Arm("box2", "jumper, again", "DDPG", BOX, 200, overrides=TINY, init_from="box")
+    return tiny_experiment(**{"arms": (again, jumper, walker), "seeds": (0, 1), "eval_interval": 100, **changes})
+
+
+def test_runs_go_after_the_runs_they_start_from_with_their_weights(tmp_path, monkeypatch):
+    experiment = chain_experiment()
+    started: dict[tuple[str, int], dict[str, th.Tensor]] = {}
+    make_model = RunContext.make_model
+
+    def recording(context):
+        model = make_model(context)
+        started[context.arm.name, context.seed] = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        return model
+
+    monkeypatch.setattr(RunContext, "make_model", recording)
+    results = run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    assert [(r["arm"]["name"], r["seed"]) for r in results] == [(a, s) for a in ("box2", "box", "walk") for s in (0, 1)]
+    for name, base in (("box", "walk"), ("box2", "box")):
+        for seed in (0, 1):
+            finished = DDPG.load(run_dir(tmp_path, experiment, experiment.arm(base), seed) / "model.zip", device="cpu")
+            weights = finished.policy.state_dict()
+            assert all(th.equal(started[name, seed][k], weights[k]) for k in weights), (name, seed)
+    other = DDPG.load(run_dir(tmp_path, experiment, experiment.arm("walk"), 1) / "model.zip", device="cpu")
+    assert not th.equal(started["box", 0]["actor.mu.0.weight"], other.policy.state_dict()["actor.mu.0.weight"])
+    # Each arm's whole budget counts the runs it starts from, and the report says which
+    by_name = {(r["arm"]["name"], r["seed"]): r for r in results}
+    assert by_name["box", 0]["skill_training_steps"] == 300 and by_name["box2", 1]["skill_training_steps"] == 500
+    assert by_name["walk", 0]["skill_training_steps"] == 0 and by_name["box", 0]["low_level_steps"] == 200
+    text = write_report(experiment, tmp_path)
+    assert "| jumper | 0,1 | 200 | 200 (+300 walk runs = 500) |" in text
+    assert "| jumper, again | 0,1 | 200 | 200 (+500 box runs = 700) |" in text
+    assert (tmp_path / "tiny" / "report_budget.png").stat().st_size > 1000
+    # An exported run's command trains the runs it starts from first
+    path = export_run_skill(experiment, "box2", 1, tmp_path, tmp_path / "jumper.skill.pt")
+    assert read_skill_metadata(path)["skill"]["metadata"]["training_command"].endswith("tiny --arms walk box box2 --seeds 1")
+
+
+def test_waves_follow_the_init_from_chain_and_keep_the_order():
+    experiment = chain_experiment()
+    todo = [(arm, seed) for arm in experiment.arms for seed in (0, 1)]
+    waves = _waves(experiment, todo)
+    assert [[(a.name, s) for a, s in wave] for wave in waves] == [
+        [("walk", 0), ("walk", 1)],
+        [("box", 0), ("box", 1)],
+        [("box2", 0), ("box2", 1)],
+    ]
+    assert _waves(experiment, todo[:2]) == [todo[:2]]  # only later arms left to run: their bases have finished
+
+
+def test_parallel_workers_run_the_waves_in_turn(tmp_path):
+    experiment = chain_experiment(arms=chain_experiment().arms[1:])
+    results = run_experiment(experiment, runs_dir=tmp_path, workers=2, progress_bar=False, log=lambda _: None)
+    assert sorted((r["arm"]["name"], r["seed"]) for r in results) == [("box", 0), ("box", 1), ("walk", 0), ("walk", 1)]
+    finished = max((run_dir(tmp_path, experiment, experiment.arm("walk"), s) / "result.json").stat().st_mtime for s in (0, 1))
+    for seed in (0, 1):  # the jumpers' wave started once both walkers had finished
+        log = (run_dir(tmp_path, experiment, experiment.arm("box"), seed) / "lease.log").read_text()
+        assert json.loads(log.splitlines()[0])["heartbeat"] >= finished
+
+
+def test_a_run_whose_base_has_not_finished_is_refused_before_writing(tmp_path):
+    experiment = chain_experiment()
+    with pytest.raises(RuntimeError, match=r"tiny/box seed 0 starts from walk seed 0, which has not finished"):
+        run_one(experiment, experiment.arm("box"), 0, tmp_path, progress_bar=False)
+    assert not run_dir(tmp_path, experiment, experiment.arm("box"), 0).exists()
+
+
+def test_with_steps_keeps_the_chain():
+    experiment = chain_experiment().with_steps(400)
+    assert experiment.arm("box").init_from == "walk" and experiment.earlier_steps(experiment.arm("box2")) == 800
+
+
+def _with(experiment, name, **changes):
+    return replace(experiment, arms=tuple(replace(a, **changes) if a.name == name else a for a in experiment.arms))
+
+
+@pytest.mark.parametrize(
+    "build, match",
+    [
+        (lambda e: _with(e, "box", init_from="run"), r"arm 'box': init_from 'run' is not one of its arms"),
+        (lambda e: replace(e, arms=e.arms[:2]), r"init_from 'walk' is not one of its arms .* \(with --arms, name"),
+        (lambda e: _with(e, "walk", init_from="box2"), r"init_from form a cycle: box2 -> box -> walk -> box2"),
+        (lambda e: _with(e, "box", init_from="box"), r"init_from form a cycle: box2 -> box -> box$"),
+        (lambda e: _with(e, "walk", algorithm="TD3"), r"init_from 'walk' trains TD3, this arm DDPG: must match"),
+        (lambda e: _with(e, "walk", course="Pendulum-v1"), r"init_from 'walk': its course's spaces .* differ from"),
+        (
+            lambda e: _with(e, "walk", overrides={**TINY, "policy_kwargs": {"net_arch": [8]}}),
+            r"init_from 'walk': its policy_kwargs \{'net_arch': \[8\]\} differ from this arm's \{'net_arch': \[16, 16\]\}",
+        ),
+        (lambda e: _with(e, "walk", seeds=(0,)), r"arm 'box': seeds \[1\] have no run of init_from 'walk'"),
+        (
+            lambda e: _with(e, "walk", shipped="walk", overrides={}, steps=1),
+            r"init_from 'walk': both arms must train flat agents",
+        ),
+        (
+            lambda e: _with(e, "box", algorithm="DQN", course="SkillTree/CheetahSteps-v0", skills=("walk",), overrides={}),
+            r"arm 'box2': init_from 'box': both arms must train flat agents",
+        ),
+        (
+            lambda e: replace(e, arms=(replace(e.arm("walk"), shipped="walk", init_from="walk", overrides={}),)),
+            r"a shipped arm trains nothing, so its init_from would be ignored",
+        ),
+    ],
+)
+def test_bad_init_from_is_refused_before_training(tmp_path, build, match):
+    with pytest.raises(ValueError, match=match):
+        check_experiment(build(chain_experiment()), None, tmp_path)
+    assert not (tmp_path / "tiny").exists()
+
+
+def test_the_box_experiment_fine_tunes_each_algorithms_walker(tmp_path):
+    experiment = get_experiment("box")
+    check_experiment(experiment, None, tmp_path)
+    for algorithm in ("ddpg", "naf"):
+        arm = experiment.arm(f"{algorithm}_box")
+        assert arm.init_from == f"{algorithm}_walk" and experiment.earlier_steps(arm) == 30_000
+        assert arm.env_kwargs["box_height"] is None and arm.eval_kwargs == {"box_height": None}
+    # NAF's fine-tuning keeps what its walker trained with: the walk course's NAF entry, reward scale included
+    walker, jumper = (experiment.arm(name) for name in ("naf_walk", "naf_box"))
+    setups = [arm_setup(a, 6) for a in (walker, jumper)]
+    assert setups[0][2]["gradient_steps"] == setups[1][2]["gradient_steps"] == 2
+    assert json.dumps(setups[0][2]["policy_kwargs"]) == json.dumps(setups[1][2]["policy_kwargs"])
