@@ -142,11 +142,10 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
         raise ValueError(f"{where}: init_from {base.name!r}: both arms must train flat agents (no skills, not shipped)")
     if base.algorithm != arm.algorithm:
         raise ValueError(f"{where}: init_from {base.name!r} trains {base.algorithm}, this arm {arm.algorithm}: must match")
-    if _spaces(base) != _spaces(arm):
-        raise ValueError(
-            f"{where}: init_from {base.name!r}: its course's spaces {_spaces(base)} differ from this arm's {_spaces(arm)}"
-        )
-    n_actions = int(np.prod(_spaces(arm)[1].shape))  # type: ignore[arg-type]
+    theirs, ours = _spaces(base), _spaces(arm)
+    if theirs != ours:
+        raise ValueError(f"{where}: init_from {base.name!r}: its course's spaces {theirs} differ from this arm's {ours}")
+    n_actions = int(np.prod(ours[1].shape))  # type: ignore[arg-type]
     nets = [arm_setup(a, n_actions, experiment.hyperparams_dir)[2].get("policy_kwargs") for a in (base, arm)]
     if nets[0] != nets[1]:
         raise ValueError(
