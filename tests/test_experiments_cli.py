@@ -13,7 +13,7 @@ def test_list(capsys):
 @pytest.mark.parametrize(
     "argv, match",
     [
-        (["fly"], "unknown experiment 'fly'; allowed: walk, slope, jump, steps"),
+        (["fly"], "unknown experiment 'fly'; allowed: walk, slope, jump, box, steps"),
         (["walk", "--arms", "ppo"], "experiment 'walk' has no arm 'ppo'"),
         (["walk", "--steps", "0"], "--steps must be an integer >= 1, got 0"),
         (["walk", "--workers", "0"], "--workers must be an integer >= 1, got 0"),

@@ -5,7 +5,8 @@ from sb3_skilltree.experiments.arms import Arm, Experiment
 from sb3_skilltree.experiments.configs import EXPERIMENTS, get_experiment
 from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.launch import run_experiment
-from sb3_skilltree.experiments.runner import check_experiment, run_one
+from sb3_skilltree.experiments.checks import check_experiment
+from sb3_skilltree.experiments.runner import run_one
 
 __all__ = [
     "EXPERIMENTS",

@@ -30,7 +30,7 @@ from sb3_skilltree.experiments.report import write_report
 from sb3_skilltree.experiments.launch import BACKENDS, run_experiment
 from sb3_skilltree.experiments.lease import check_lease_times
 from sb3_skilltree.experiments.ray_backend import ClusterError, check_address, import_ray
-from sb3_skilltree.experiments.runner import check_experiment
+from sb3_skilltree.experiments.checks import check_experiment
 from sb3_skilltree.hyperparams import HyperparameterError
 from sb3_skilltree.version import __version__
 

@@ -24,7 +24,8 @@ from sb3_skilltree.common.checks import check_int, check_number
 from sb3_skilltree.experiments.arms import Arm, Experiment
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, check_lease_times
 from sb3_skilltree.experiments.ray_backend import check_address, import_ray, run_on_ray
-from sb3_skilltree.experiments.runner import RESULT, arm_seeds, attempt_run, check_experiment, run_dir
+from sb3_skilltree.experiments.checks import check_experiment
+from sb3_skilltree.experiments.runner import RESULT, arm_seeds, attempt_run, run_dir
 
 #: Where an experiment can run.
 BACKENDS = ("local", "ray")
