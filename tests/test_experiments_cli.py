@@ -15,6 +15,7 @@ def test_list(capsys):
     [
         (["fly"], "unknown experiment 'fly'; allowed: walk, slope, jump, box, steps"),
         (["walk", "--arms", "ppo"], "experiment 'walk' has no arm 'ppo'"),
+        (["box", "--arms", "naf_box"], "init_from 'naf_walk' is not one of its arms ['naf_box'] (if --arms left it out"),
         (["walk", "--steps", "0"], "--steps must be an integer >= 1, got 0"),
         (["walk", "--workers", "0"], "--workers must be an integer >= 1, got 0"),
         (["walk", "--checkpoint-freq", "0"], "--checkpoint-freq must be an integer >= 1, got 0"),

@@ -7,12 +7,13 @@ import pytest
 import torch as th
 from stable_baselines3 import DDPG
 
-from sb3_skilltree.experiments import Arm, check_experiment, get_experiment, run_experiment, write_report
+from sb3_skilltree.experiments import Arm, launch, check_experiment, get_experiment, run_experiment, write_report
 from sb3_skilltree.experiments.export import export_run_skill
 from sb3_skilltree.experiments.launch import _waves
 from sb3_skilltree.experiments.runner import run_dir, run_one
 from sb3_skilltree.experiments.training import RunContext, arm_setup
 from sb3_skilltree.options import read_skill_metadata
+from sb3_skilltree.options.training_chain import read_training_chain
 from tests.test_experiments_runner import TINY, tiny_experiment
 
 WALK, BOX = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0"
@@ -33,7 +34,7 @@ def test_runs_go_after_the_runs_they_start_from_with_their_weights(tmp_path, mon
 
     def recording(context):
         model = make_model(context)
-        started[context.arm.name, context.seed] = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        started[context.arm.name, context.seed] = parameters(model)
         return model
 
     monkeypatch.setattr(RunContext, "make_model", recording)
@@ -41,22 +42,34 @@ def test_runs_go_after_the_runs_they_start_from_with_their_weights(tmp_path, mon
     assert [(r["arm"]["name"], r["seed"]) for r in results] == [(a, s) for a in ("box2", "box", "walk") for s in (0, 1)]
     for name, base in (("box", "walk"), ("box2", "box")):
         for seed in (0, 1):
-            finished = DDPG.load(run_dir(tmp_path, experiment, experiment.arm(base), seed) / "model.zip", device="cpu")
-            weights = finished.policy.state_dict()
-            assert all(th.equal(started[name, seed][k], weights[k]) for k in weights), (name, seed)
-    other = DDPG.load(run_dir(tmp_path, experiment, experiment.arm("walk"), 1) / "model.zip", device="cpu")
-    assert not th.equal(started["box", 0]["actor.mu.0.weight"], other.policy.state_dict()["actor.mu.0.weight"])
-    # Each arm's whole budget counts the runs it starts from, and the report says which
+            finished = parameters(DDPG.load(run_dir(tmp_path, experiment, experiment.arm(base), seed) / "model.zip"))
+            assert started[name, seed].keys() == finished.keys()
+            assert all(th.equal(started[name, seed][k], finished[k]) for k in finished), (name, seed)
+    other = parameters(DDPG.load(run_dir(tmp_path, experiment, experiment.arm("walk"), 1) / "model.zip"))
+    assert not th.equal(started["box", 0]["policy/actor.mu.0.weight"], other["policy/actor.mu.0.weight"])
+    # Each arm's whole budget counts the runs it starts from (all of its chain), and the report says so
     by_name = {(r["arm"]["name"], r["seed"]): r for r in results}
     assert by_name["box", 0]["skill_training_steps"] == 300 and by_name["box2", 1]["skill_training_steps"] == 500
     assert by_name["walk", 0]["skill_training_steps"] == 0 and by_name["box", 0]["low_level_steps"] == 200
     text = write_report(experiment, tmp_path)
-    assert "| jumper | 0,1 | 200 | 200 (+300 walk runs = 500) |" in text
-    assert "| jumper, again | 0,1 | 200 | 200 (+500 box runs = 700) |" in text
+    assert "| jumper | 0,1 | 200 | 200 (+300 earlier runs = 500) |" in text
+    assert "| jumper, again | 0,1 | 200 | 200 (+500 earlier runs = 700) |" in text
     assert (tmp_path / "tiny" / "report_budget.png").stat().st_size > 1000
     # An exported run's command trains the runs it starts from first
     path = export_run_skill(experiment, "box2", 1, tmp_path, tmp_path / "jumper.skill.pt")
-    assert read_skill_metadata(path)["skill"]["metadata"]["training_command"].endswith("tiny --arms walk box box2 --seeds 1")
+    metadata = read_skill_metadata(path)["skill"]["metadata"]
+    assert metadata["training_command"].endswith("tiny --arms walk box box2 --seeds 1")
+    assert metadata["training_chain"] == {"tiny/walk/seed1": 300, "tiny/box/seed1": 200, "jumper": 200}
+    assert read_training_chain(path) == metadata["training_chain"]
+
+
+def parameters(model) -> dict[str, th.Tensor]:
+    """A DDPG model's networks and its optimisers' moments, by name."""
+    tensors = {f"policy/{k}": v.clone() for k, v in model.policy.state_dict().items()}
+    for net in ("actor", "critic"):
+        for index, state in getattr(model, net).optimizer.state_dict()["state"].items():
+            tensors.update({f"{net}.optimizer/{index}/{k}": th.as_tensor(v).clone() for k, v in state.items()})
+    return tensors
 
 
 def test_waves_follow_the_init_from_chain_and_keep_the_order():
@@ -81,6 +94,32 @@ def test_parallel_workers_run_the_waves_in_turn(tmp_path):
         assert json.loads(log.splitlines()[0])["heartbeat"] >= finished
 
 
+def test_ray_runs_the_waves_in_turn(tmp_path, monkeypatch):
+    calls = []
+
+    def run_on_ray(experiment, todo, runs_dir, *args):
+        calls.append([(arm.name, seed) for arm, seed in todo])
+        for arm, seed in todo:  # what a finished run leaves behind
+            folder = run_dir(runs_dir, experiment, arm, seed)
+            folder.mkdir(parents=True)
+            (folder / "result.json").write_text(json.dumps({"arm": arm.name, "seed": seed}))
+
+    monkeypatch.setattr(launch, "import_ray", lambda: None)
+    monkeypatch.setattr(launch, "run_on_ray", run_on_ray)
+    results = run_experiment(chain_experiment(), runs_dir=tmp_path, backend="ray", log=lambda _: None)
+    assert calls == [[("walk", 0), ("walk", 1)], [("box", 0), ("box", 1)], [("box2", 0), ("box2", 1)]]
+    assert len(results) == 6
+
+
+def test_a_finished_base_without_its_model_is_refused_before_training(tmp_path):
+    experiment = chain_experiment(arms=chain_experiment().arms[1:], seeds=(0,))
+    run_experiment(replace(experiment, arms=experiment.arms[1:]), runs_dir=tmp_path, workers=1, progress_bar=False)
+    folder = run_dir(tmp_path, experiment, experiment.arm("walk"), 0)
+    (folder / "model.zip").unlink()
+    with pytest.raises(ValueError, match=r"init_from 'walk' seed 0 finished without its model .* delete .*seed0 to train"):
+        check_experiment(experiment, None, tmp_path)
+
+
 def test_a_run_whose_base_has_not_finished_is_refused_before_writing(tmp_path):
     experiment = chain_experiment()
     with pytest.raises(RuntimeError, match=r"tiny/box seed 0 starts from walk seed 0, which has not finished"):
@@ -101,7 +140,7 @@ def _with(experiment, name, **changes):
     "build, match",
     [
         (lambda e: _with(e, "box", init_from="run"), r"arm 'box': init_from 'run' is not one of its arms"),
-        (lambda e: replace(e, arms=e.arms[:2]), r"init_from 'walk' is not one of its arms .* \(with --arms, name"),
+        (lambda e: replace(e, arms=e.arms[:2]), r"init_from 'walk' is not one of its arms .* \(if --arms left it out"),
         (lambda e: _with(e, "walk", init_from="box2"), r"init_from form a cycle: box2 -> box -> walk -> box2"),
         (lambda e: _with(e, "box", init_from="box"), r"init_from form a cycle: box2 -> box -> box$"),
         (lambda e: _with(e, "walk", algorithm="TD3"), r"init_from 'walk' trains TD3, this arm DDPG: must match"),
@@ -111,6 +150,7 @@ def _with(experiment, name, **changes):
             r"init_from 'walk': its policy_kwargs \{'net_arch': \[8\]\} differ from this arm's \{'net_arch': \[16, 16\]\}",
         ),
         (lambda e: _with(e, "walk", seeds=(0,)), r"arm 'box': seeds \[1\] have no run of init_from 'walk'"),
+        (lambda e: _with(e, "box", budget_of="walk"), r"arm 'box': budget_of 'walk' with init_from 'walk': the runs it"),
         (
             lambda e: _with(e, "walk", shipped="walk", overrides={}, steps=1),
             r"init_from 'walk': both arms must train flat agents",

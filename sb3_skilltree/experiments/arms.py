@@ -136,7 +136,7 @@ class Experiment:
             if current.init_from not in names:
                 raise ValueError(
                     f"experiment {self.name!r}, arm {current.name!r}: init_from {current.init_from!r} is not one of its "
-                    f"arms {names} (with --arms, name that arm too: its finished runs are not rerun)"
+                    f"arms {names} (if --arms left it out, name it too: its finished runs are not rerun)"
                 )
             current = self.arm(current.init_from)
             if current.name in {arm.name, *(a.name for a in chain)}:

@@ -83,8 +83,9 @@ def _spaces(arm: Arm) -> tuple[gym.Space, gym.Space]:
     return spaces
 
 
-def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None) -> None:
-    """An ``init_from`` arm starts from a flat arm of the same algorithm, spaces and network that runs its seeds."""
+def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | None, runs_dir: str | Path) -> None:
+    """An ``init_from`` arm starts from a flat arm of the same algorithm, spaces and network that runs its seeds (and,
+    where that arm's run has finished, kept its model); its steps are its own, not another arm's ``budget_of``."""
     where = f"experiment {experiment.name!r}, arm {arm.name!r}"
     base = experiment.fine_tuned_from(arm)[0]  # raises on an unknown arm or a cycle
     if arm.is_meta or base.is_meta or not base.trains:
@@ -101,9 +102,21 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
             f"{where}: init_from {base.name!r}: its policy_kwargs {nets[0]} differ from this arm's {nets[1]}, so its "
             "weights do not fit; set the same policy_kwargs in this arm's overrides"
         )
+    if arm.budget_of is not None:
+        raise ValueError(
+            f"{where}: budget_of {arm.budget_of!r} with init_from {base.name!r}: the runs it starts from would come on top "
+            "of that budget; give the arm its steps instead"
+        )
     missing = sorted(set(arm_seeds(experiment, arm, seeds)) - set(arm_seeds(experiment, base, seeds)))
     if missing:
         raise ValueError(f"{where}: seeds {missing} have no run of init_from {base.name!r} to start from")
+    for seed in arm_seeds(experiment, arm, seeds):
+        folder = run_dir(runs_dir, experiment, base, seed)
+        if (folder / RESULT).is_file() and not (folder / "model.zip").is_file():
+            raise ValueError(
+                f"{where}: init_from {base.name!r} seed {seed} finished without its model ({folder / 'model.zip'} is "
+                f"missing), so this arm cannot start from it: delete {folder} to train it again"
+            )
 
 
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
@@ -132,8 +145,8 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     :raises TypeError: a seed, an evaluation count or a budget that is not an integer
     :raises ValueError: no seeds, a negative or repeated one, a count or budget < 1, repeated arms, an unregistered
         course, an unknown algorithm, bad env kwargs, a missing skill file, an ``init_from`` whose runs cannot start this
-        arm's (another algorithm, course spaces or network, missing seeds, a cycle), or a finished or interrupted run
-        with a different budget
+        arm's (another algorithm, course spaces or network, missing seeds or models, a cycle, a ``budget_of`` beside
+        it), or a finished or interrupted run with a different budget
     :raises HyperparameterError: a bad zoo entry or override (naming the file, key and allowed keys)
     """
     _check_seeds(experiment, seeds)
@@ -141,6 +154,6 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     for arm in experiment.arms:
         _check_arm(experiment, arm)
         if arm.init_from is not None:
-            _check_init_from(experiment, arm, seeds)
+            _check_init_from(experiment, arm, seeds, runs_dir)
         for seed in arm_seeds(experiment, arm, seeds):
             _check_run_folder(experiment, arm, seed, runs_dir)

@@ -13,6 +13,7 @@ from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.experiments.arms import Experiment, arm_nodes
 from sb3_skilltree.experiments.runner import RESULT, run_dir
 from sb3_skilltree.options import Skill, save_skill
+from sb3_skilltree.options.training_chain import TRAINING_CHAIN
 from sb3_skilltree.tree.build import node_setup
 
 
@@ -49,7 +50,11 @@ def export_run_skill(
     path = Path(path)
     name = path.name.removesuffix(".skill.pt")
     figures = {key: value for key, value in result["final"].items() if value is not None}
-    arms = " ".join(a.name for a in [*reversed(experiment.fine_tuned_from(arm)), arm])  # the runs it starts from first
+    earlier = experiment.fine_tuned_from(arm)
+    arms = " ".join(a.name for a in [*reversed(earlier), arm])  # the runs it starts from first
+    # Its training chain (options.training_chain): each run it starts from, then its own, one entry per run
+    chain = {f"{experiment.name}/{a.name}/seed{seed}": _run_steps(run_dir(runs_dir, experiment, a, seed)) for a in earlier}
+    chain[name] = int(result["low_level_steps"])
     return save_skill(
         Skill(model, name, max_steps),
         path,
@@ -61,4 +66,9 @@ def export_run_skill(
         low_level_steps=int(result["low_level_steps"]),
         train_wall_seconds=result["wall_seconds"],
         evaluation={"episodes": len(result["episodes"]), **figures},
+        **({TRAINING_CHAIN: chain} if earlier else {}),
     )
+
+
+def _run_steps(folder: Path) -> int:
+    return int(json.loads((folder / RESULT).read_text())["low_level_steps"])

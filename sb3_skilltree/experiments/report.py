@@ -1,6 +1,6 @@
 """Report an experiment from its run folders: a markdown table (IQM and 95 % stratified bootstrap CIs over seeds)
 and PNG learning curves, written to ``runs/<experiment>/report.md`` and ``report.png`` (plus ``report_budget.png``, the
-curves at the whole budget, when a tree's skills have training steps of their own).
+curves at the whole budget, when a tree's skills or the runs an arm starts from have training steps of their own).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def _budget(runs: list[dict[str, Any]]) -> str:
     own = float(np.mean([r["low_level_steps"] for r in runs]))
     skills = int(runs[0].get("skill_training_steps", 0))
     arm = runs[0]["arm"]
-    what = "earlier nodes" if arm.get("shipped") else f"{arm['init_from']} runs" if arm.get("init_from") else "skills"
+    what = "earlier nodes" if arm.get("shipped") else "earlier runs" if arm.get("init_from") else "skills"
     return f"{own:.0f} (+{skills} {what} = {own + skills:.0f})" if skills else f"{own:.0f}"
 
 
@@ -199,7 +199,7 @@ def plot_curves(
             stats = np.array([aggregate([curves[s][t][metric] for s in curves]) for t in steps])
             (line,) = axis.plot(xs, stats[:, 0], label=arm.label)
             axis.fill_between(xs, stats[:, 1], stats[:, 2], color=line.get_color(), alpha=0.2)
-    xlabel = "low-level env steps, skills' training counted" if skills_counted else "low-level env steps (this run's own)"
+    xlabel = "low-level env steps, earlier training counted" if skills_counted else "low-level env steps (this run's own)"
     for axis, metric in zip(axes[0], metrics, strict=True):
         axis.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda value, _: f"{value / 1000:g}k"))
         axis.set_xlabel(xlabel)
@@ -322,7 +322,7 @@ def write_report(experiment: Experiment, runs_dir: str | Path = "runs", figure: 
         parts += ["", f"![learning curves]({png.name})"]
         if any(runs and runs[0].get("skill_training_steps") for runs in results.values()):
             png = plot_curves(experiment, runs_dir, results, out / "report_budget.png", skills_counted=True)
-            parts += ["", "The same curves with each tree's skills' training steps added to its own:", ""]
+            parts += ["", "The same curves with what each run builds on (a tree's skills, earlier runs) added:", ""]
             parts += [f"![learning curves at the whole budget]({png.name})"]
     text = "\n".join(parts) + "\n"
     out.mkdir(parents=True, exist_ok=True)

@@ -1,10 +1,11 @@
-"""Train an experiment's (arm, seed) runs in parallel processes, resumably, under ``runs/<experiment>/<arm>/seed<k>/``.
+"""Train and evaluate one (arm, seed) run, resumably, under ``runs/<experiment>/<arm>/seed<k>/`` (the processes or Ray
+tasks that run many are :mod:`~sb3_skilltree.experiments.launch`'s).
 
 Each run folder holds ``monitor.csv`` (SB3 Monitor, with the course metrics), ``evaluations.csv`` (one row per
 evaluation episode during training), ``checkpoints/`` while it trains (model and replay buffer, see
 :func:`~sb3_skilltree.checkpoint.learn_resumable`) and, once finished, ``result.json`` (the final evaluation) and
-``model.zip`` (the final model; the checkpoint is then deleted). A run with a ``result.json`` is not rerun; an
-interrupted one resumes from its last checkpoint.
+``model.zip`` (the final model, which an ``init_from`` arm's runs start from; the checkpoint is then deleted). A run
+with a ``result.json`` is not rerun; an interrupted one resumes from its last checkpoint.
 """
 
 from __future__ import annotations
