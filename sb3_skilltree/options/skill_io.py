@@ -19,7 +19,6 @@ and unused, since a skill only predicts. To fine-tune a skill, start from the SB
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import pickle
 import warnings
@@ -28,7 +27,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import stable_baselines3
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
@@ -42,6 +40,7 @@ from sb3_skilltree.options.hub import (
     model_card,
     upload_skill_file,
 )
+from sb3_skilltree.options.kwargs_json import SKIPPED_POLICY_KWARGS, decode_kwarg, encode_kwarg
 from sb3_skilltree.options.normalization import ObsNormalization
 from sb3_skilltree.options.skill import Skill, TerminationSpec
 from sb3_skilltree.options.terminations import Termination, make_termination
@@ -60,53 +59,6 @@ ACTING_MODULES: dict[str, tuple[str, ...]] = {
     "NAF": ("naf_net",),
 }
 
-# Classes in policy kwargs are stored by dotted name and re-imported only from these modules.
-_CLASS_MODULE_PREFIXES = ("torch.nn.", "torch.optim.", "stable_baselines3.common.torch_layers", "sb3_skilltree.naf.")
-# Constructor parameters that the file stores elsewhere or that a frozen skill does not need.
-_SKIPPED_POLICY_KWARGS = ("observation_space", "action_space", "lr_schedule")
-
-
-def _encode_kwarg(value: Any, key: str) -> Any:
-    if isinstance(value, float) and not np.isfinite(value):
-        raise TypeError(f"Policy kwarg {key!r} = {value} is not finite and cannot be stored in a skill file")
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    if isinstance(value, list | tuple):
-        return [_encode_kwarg(v, key) for v in value]
-    if isinstance(value, dict):
-        if not all(isinstance(k, str) for k in value):
-            raise TypeError(f"Policy kwarg {key!r} has non-string keys: {value!r}")
-        return {k: _encode_kwarg(v, f"{key}.{k}") for k, v in value.items()}
-    if isinstance(value, type):
-        dotted = f"{value.__module__}.{value.__qualname__}"
-        if not dotted.startswith(_CLASS_MODULE_PREFIXES):
-            raise TypeError(
-                f"Policy kwarg {key!r} = {dotted} is outside the classes a skill file may name {_CLASS_MODULE_PREFIXES}"
-            )
-        return {"__class__": dotted}
-    raise TypeError(f"Policy kwarg {key!r} = {value!r} ({type(value).__name__}) cannot be stored in a skill file")
-
-
-def _decode_kwarg(value: Any) -> Any:
-    if isinstance(value, list):
-        return [_decode_kwarg(v) for v in value]
-    if isinstance(value, dict):
-        if set(value) == {"__class__"}:
-            return _resolve_class(value["__class__"])
-        return {k: _decode_kwarg(v) for k, v in value.items()}
-    return value
-
-
-def _resolve_class(dotted: str) -> type:
-    if not isinstance(dotted, str) or not dotted.startswith(_CLASS_MODULE_PREFIXES):
-        raise ValueError(f"Skill file names class {dotted!r}, outside the allowed modules {_CLASS_MODULE_PREFIXES}")
-    module_name, _, qualname = dotted.rpartition(".")
-    # Nested qualnames (A.B) are not needed by any supported policy; keep the lookup to module attributes.
-    cls = getattr(importlib.import_module(module_name), qualname, None)
-    if not isinstance(cls, type):
-        raise ValueError(f"Skill file names class {dotted!r}, which does not exist")
-    return cls
-
 
 def _policy_alias(algorithm: str, policy: BasePolicy) -> str:
     aliases = algorithm_class(algorithm).policy_aliases
@@ -119,7 +71,7 @@ def _policy_alias(algorithm: str, policy: BasePolicy) -> str:
 def _node(skill: Skill, prefix: str, tensors: dict[str, th.Tensor]) -> dict[str, Any]:
     policy = skill.policy
     params = policy._get_constructor_parameters()
-    kwargs = {k: _encode_kwarg(v, k) for k, v in params.items() if k not in _SKIPPED_POLICY_KWARGS}
+    kwargs = {k: encode_kwarg(v, k) for k, v in params.items() if k not in SKIPPED_POLICY_KWARGS}
     acting = ACTING_MODULES.get(skill.algorithm)
     for key, tensor in policy.state_dict().items():
         if acting is None or key.split(".", 1)[0] in acting:
@@ -318,7 +270,7 @@ def _build(
 ) -> Skill:
     algorithm = node["algorithm"]
     policy_cls: type[BasePolicy] = algorithm_class(algorithm).policy_aliases[node["policy"]]
-    kwargs = {k: _decode_kwarg(v) for k, v in node["policy_kwargs"].items()}
+    kwargs = {k: decode_kwarg(v) for k, v in node["policy_kwargs"].items()}
     obs_space, action_space = space_from_json(node["observation_space"]), space_from_json(node["action_space"])
     policy = policy_cls(
         observation_space=obs_space, action_space=action_space, lr_schedule=BasePolicy._dummy_schedule, **kwargs
