@@ -266,7 +266,7 @@ def test_the_demos_evaluation_and_a_node_evaluation_observe():
     from sb3_skilltree import demo
     from sb3_skilltree.experiments.training import evaluate_actor
     from sb3_skilltree.tree.nodes import NodeSpec
-    from sb3_skilltree.tree.train import evaluate_skill
+    from sb3_skilltree.tree.train_node import evaluate_skill
 
     tree = _course_tree()
     assert demo.evaluate_actor is evaluate_actor  # how the demo (and an experiment's evaluation) runs every controller

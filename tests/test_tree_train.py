@@ -17,7 +17,7 @@ from sb3_skilltree.common import paths
 from sb3_skilltree.options import load_skill, read_skill_metadata, save_skill
 from sb3_skilltree.options.terminations import AfterSteps, ObstacleWithin
 from sb3_skilltree.options.training_chain import read_training_chain, training_chain
-from sb3_skilltree.tree import train as train_module
+from sb3_skilltree.tree import train_node as node_module
 from sb3_skilltree.tree.spec import load_tree_spec
 from sb3_skilltree.tree.train import NodeInterrupted, train_tree
 
@@ -136,7 +136,7 @@ def test_interrupted_node_resumes_with_its_low_level_steps(spec_path, tmp_path, 
     out = tmp_path / "out"
     interrupt: dict[str, int] = {}
     finished: dict[str, Any] = {}
-    real = train_module.learn_resumable
+    real = node_module.learn_resumable
 
     def learn_resumable(make_model, total, checkpoint_dir, **kwargs):
         node = Path(checkpoint_dir).name.rsplit("-", 1)[0]
@@ -145,7 +145,7 @@ def test_interrupted_node_resumes_with_its_low_level_steps(spec_path, tmp_path, 
         finished[node] = model.replay_buffer
         return model
 
-    monkeypatch.setattr(train_module, "learn_resumable", learn_resumable)
+    monkeypatch.setattr(node_module, "learn_resumable", learn_resumable)
     argv = ["train-tree", str(spec_path), "--out", str(out), "--no-progress", "--checkpoint-freq", "20"]
 
     # The leaf "walk" (80 steps, one low-level step each) stops at step 40: the CLI says how to resume.
