@@ -88,7 +88,7 @@ def test_ratio_table_pairs_each_tree_with_the_flat_arms_at_its_budget():
 
 
 def test_group_table_leaves_out_a_figure_some_runs_lack():
-    # Two skill seeds' "walk alone" arms, one run each; a walker that never finishes has no steps to finish
+    # The skill seeds' "walk alone" arms, one run each; a walker that never finishes has no steps to finish
     steps_v1 = get_experiment("steps_v1")
     final = {
         "success": 0.0,
@@ -101,6 +101,7 @@ def test_group_table_leaves_out_a_figure_some_runs_lack():
     results = {
         "walk_alone": [{"seed": 0, "final": final}],
         "walk_alone_s1": [{"seed": 0, "final": {**final, "finish_steps": 173.0}}],
+        "walk_alone_s2": [{"seed": 0, "final": final}],
     }
     table = group_table(steps_v1, results)
     assert table is not None

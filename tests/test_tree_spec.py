@@ -273,14 +273,15 @@ def test_shipped_specs_are_valid():
     v1 = load_tree_spec(ROOT / "trees" / "steps_v1.yml")
     shipped = {path.name.removesuffix(".skill.pt") for path in paths.PRETRAINED.glob("*.skill.pt")}
     tree = load_tree_spec(ROOT / "trees" / "steps_v1_tree.yml")
-    v1_s1 = load_tree_spec(ROOT / "trees" / "steps_v1_s1.yml")
-    v1_files = {"walk_v1", "jump_v1", "walk_v1_s1", "jump_v1_s1", "tree_v1"}
+    seeds = {seed: load_tree_spec(ROOT / "trees" / f"steps_v1_s{seed}.yml") for seed in (1, 2)}
+    v1_files = {"walk_v1", "jump_v1", "tree_v1"} | {f"{role}_v1_s{seed}" for role in ("walk", "jump") for seed in seeds}
     assert set(chain.nodes) | v1_files == shipped and "tree_v1" in tree.nodes  # a node per file
     for name in ("walk_v1", "jump_v1"):  # made by train-tree from trees/steps_v1.yml: its spec hash is the node's
         assert read_skill_metadata(paths.pretrained_skill(name))["skill"]["metadata"]["spec_hash"] == v1.node_hash(name)
-        # the seed-1 files: the same nodes of trees/steps_v1_s1.yml, renamed with the suffix
-        seed_1 = read_skill_metadata(paths.pretrained_skill(f"{name}_s1"))["skill"]["metadata"]
-        assert seed_1["spec_hash"] == v1_s1.node_hash(name) and seed_1["seed"] == 1
+        # the seed-1 and seed-2 files: the same nodes of trees/steps_v1_s<seed>.yml, renamed with the suffix
+        for seed, spec in seeds.items():
+            recorded = read_skill_metadata(paths.pretrained_skill(f"{name}_s{seed}"))["skill"]["metadata"]
+            assert recorded["spec_hash"] == spec.node_hash(name) and recorded["seed"] == seed
     for node in chain.nodes.values():
         # The spec says what each shipped file's metadata records of the command that made it.
         recorded = read_skill_metadata(paths.pretrained_skill(node.name))["skill"]["metadata"]

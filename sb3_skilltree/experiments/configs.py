@@ -229,10 +229,11 @@ V1_SKILL_KWARGS = (
     {"max_steps": 200, "termination": {"name": "past_obstacle", "distance": 1.5, "min_height": 0.4}},
 )
 #: The v1 tree's whole budget, rounded up: its skills' chain plus its meta-controller's ~275k-285k low-level steps
-#: (skill seed 0; seed 1's chain is 7,367 steps longer, so its trees cost up to ~1.47M: the report prints each).
+#: (skill seed 0; seed 1's chain is 7,367 steps longer and seed 2's 31,332, so trees cost up to ~1.49M: the report
+#: prints each).
 V1_WHOLE_BUDGET = 1_450_000
 #: Name suffixes of the shipped v1 skill pairs (skill seed 0 is ``walk_v1``/``jump_v1``).
-V1_SKILL_SEEDS = ("", "_s1")
+V1_SKILL_SEEDS = ("", "_s1", "_s2")
 
 
 def _steps_v1() -> Experiment:
