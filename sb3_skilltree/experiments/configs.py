@@ -105,8 +105,14 @@ def _box() -> Experiment:
         for algo in ("DDPG", "NAF")
     )
     # NAF's fine-tuning with the zoo's 10k warm-up instead of the jumper recipe's 1k (a fresh buffer of random actions)
-    longer = replace(jumpers[1], name="naf_box_ls10k", label="NAF walker fine-tuned on boxes, 10k warm-up")
-    longer = replace(longer, overrides={**longer.overrides, "learning_starts": 10_000}, group=None)
+    naf = jumpers[1]
+    longer = replace(
+        naf,
+        name="naf_box_ls10k",
+        label="NAF walker fine-tuned on boxes, 10k warm-up",
+        overrides={**naf.overrides, "learning_starts": 10_000},
+        group=None,
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
