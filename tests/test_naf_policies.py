@@ -165,6 +165,30 @@ def test_target_is_a_copy_in_eval_mode_and_batch_norm_layers_exist() -> None:
     assert policy.naf_net.training and not policy.naf_net_target.training
 
 
+@pytest.mark.parametrize("share_trunk", [True, False])
+def test_batch_norm_input_off_normalises_hidden_layers_only(share_trunk: bool) -> None:
+    policy = make_policy(3, 2, batch_norm=True, batch_norm_input=False, share_trunk=share_trunk)
+    mlps = [policy.naf_net.trunk] if share_trunk else [head[0] for head in (policy.naf_net.value_net, policy.naf_net.mu_net)]
+    for mlp in mlps:
+        assert isinstance(mlp[0], th.nn.Linear)  # the observation goes in raw
+        assert [m.num_features for m in mlp if isinstance(m, th.nn.BatchNorm1d)] == policy.net_arch
+    # A feature constant in training (variance 0) changes the output in proportion when it varies, not ~300-fold
+    policy.set_training_mode(True)
+    batch = th.randn(64, 3)
+    batch[:, 2] = 0.0
+    with th.no_grad():
+        policy.naf_net(batch)
+    policy.set_training_mode(False)
+    probe = th.zeros(2, 3)
+    probe[1, 2] = 0.3
+    raw_first = policy.naf_net.trunk[0] if share_trunk else policy.naf_net.value_net[0][0]
+    with th.no_grad():
+        change = (raw_first(probe[1:]) - raw_first(probe[:1])).abs().max()
+    assert change <= 0.3 * raw_first.weight[:, 2].abs().max() + 1e-6
+    assert make_policy(3, 2, batch_norm=True)._get_constructor_parameters()["batch_norm_input"]
+    assert not policy._get_constructor_parameters()["batch_norm_input"]
+
+
 def test_multi_input_policy_uses_combined_extractor() -> None:
     obs_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,)), "b": spaces.Box(-1, 1, (3,))})
     policy = MultiInputPolicy(obs_space, spaces.Box(-1, 1, (2,)), ConstantSchedule(1e-3), net_arch=[8], batch_norm=True)
@@ -187,7 +211,9 @@ def test_policy_rejects_bad_arguments() -> None:
         NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), max_log_diag=0.0)
     with pytest.raises(TypeError, match="max_log_diag must be a number"):
         NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), max_log_diag="5")  # type: ignore[arg-type]
-    for name in ("batch_norm", "share_trunk"):
+    with pytest.raises(ValueError, match="batch_norm_input=False only applies with batch_norm=True"):
+        NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), batch_norm_input=False)
+    for name in ("batch_norm", "share_trunk", "batch_norm_input"):
         for bad in ("yes", 1, None):
             with pytest.raises(TypeError, match=f"{name} must be a bool"):
                 NAFPolicy(obs_space, action_space, ConstantSchedule(1e-3), **{name: bad})  # type: ignore[arg-type]

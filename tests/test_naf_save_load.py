@@ -22,6 +22,7 @@ MODEL_LIST = [
     pytest.param(dict(net_arch=[16], share_trunk=False), {"exploration_noise": "P"}, id="separate-P"),
     pytest.param(dict(net_arch=[16, 16], batch_norm=True), {"loss_type": "huber"}, id="batchnorm"),
     pytest.param(dict(net_arch=[16], n_critics=2, batch_norm=True), {}, id="twin-batchnorm"),
+    pytest.param(dict(net_arch=[16], batch_norm=True, batch_norm_input=False), {}, id="hidden-batchnorm"),
     pytest.param(dict(net_arch=[16]), {"n_steps": 3, "gradient_steps": 2, "max_grad_norm": 1.0}, id="nstep-clipped"),
 ]
 
@@ -68,6 +69,9 @@ def test_save_load(tmp_path: pathlib.Path, policy_kwargs: dict, kwargs: dict) ->
     assert loaded.loss_type == kwargs.get("loss_type", "mse")
     assert loaded.policy.share_trunk == policy_kwargs.get("share_trunk", True)
     assert loaded.policy.batch_norm == loaded.naf_net_target.batch_norm == policy_kwargs.get("batch_norm", False)
+    assert (
+        loaded.policy.batch_norm_input == loaded.naf_net_target.batch_norm_input == policy_kwargs.get("batch_norm_input", True)
+    )
     # the aliases and the Polyak parameter lists point at the loaded networks
     assert loaded.naf_net is loaded.policy.naf_net
     assert loaded._target_params[0] is next(loaded.naf_net_target.parameters())

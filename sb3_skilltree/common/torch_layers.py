@@ -18,20 +18,24 @@ def make_activation(activation_fn: type[nn.Module]) -> nn.Module:
     return activation_fn()
 
 
-def build_mlp(input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool) -> nn.Sequential:
+def build_mlp(
+    input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], batch_norm: bool, normalize_input: bool = True
+) -> nn.Sequential:
     """
     Hidden layers of one MLP: ``Linear -> [BatchNorm1d] -> activation`` per entry of ``net_arch`` (the activation in
     place where that is exact, see ``INPLACE_ACTIVATIONS``).
 
-    With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6).
+    With ``batch_norm`` the input is normalised too, as in DDPG and NAF (Gu et al., section 6), unless
+    ``normalize_input`` is off.
 
     :param input_dim: Size of the input features
     :param net_arch: Width of each hidden layer (may be empty)
     :param activation_fn: Activation function class
     :param batch_norm: Whether to add batch normalisation on the input and after every hidden ``Linear``
+    :param normalize_input: With ``batch_norm``, whether the input is normalised too (off: only the hidden layers)
     :return: The hidden layers (the output width is ``net_arch[-1]``, or ``input_dim`` when empty)
     """
-    layers: list[nn.Module] = [nn.BatchNorm1d(input_dim)] if batch_norm else []
+    layers: list[nn.Module] = [nn.BatchNorm1d(input_dim)] if batch_norm and normalize_input else []
     last_dim = input_dim
     for width in net_arch:
         layers.append(nn.Linear(last_dim, width))

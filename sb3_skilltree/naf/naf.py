@@ -126,8 +126,8 @@ class NAF(OffPolicyAlgorithm):
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: The log location for tensorboard (if None, no logging)
     :param policy_kwargs: Additional arguments to be passed to the policy on creation (``net_arch``, ``share_trunk``,
-        ``batch_norm``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``, ...; see
-        ``NAFPolicy``)
+        ``batch_norm``, ``batch_norm_input``, ``max_log_diag``, ``n_critics``, ``activation_fn``, ``optimizer_kwargs``,
+        ...; see ``NAFPolicy``)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.

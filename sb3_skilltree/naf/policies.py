@@ -68,6 +68,20 @@ def check_flag(name: str, value: Any) -> bool:
     return value
 
 
+def check_batch_norm_input(batch_norm_input: Any, batch_norm: bool) -> bool:
+    """
+    :param batch_norm_input: The ``batch_norm_input`` policy kwarg
+    :param batch_norm: The (checked) ``batch_norm`` policy kwarg
+    :return: ``batch_norm_input``
+    :raises TypeError: if it is not a bool
+    :raises ValueError: if it is off without ``batch_norm`` (it would change nothing)
+    """
+    check_flag("batch_norm_input", batch_norm_input)
+    if not batch_norm_input and not batch_norm:
+        raise ValueError("batch_norm_input=False only applies with batch_norm=True (without it nothing is normalised)")
+    return batch_norm_input
+
+
 class NAFOutput(NamedTuple):
     """
     Everything one forward pass of the NAF network gives for a batch of (observation, action) pairs.
@@ -106,6 +120,9 @@ class NAFNetwork(BasePolicy):
     :param max_log_diag: Bound on the log of L's diagonal (softly enforced with ``tanh``), so that
         ``exp`` cannot overflow and P stays well conditioned
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param batch_norm_input: With ``batch_norm``, whether the observation is normalised too (as in the paper); off,
+        only the hidden layers are, so that a feature constant in training (a flat course's terrain scan, variance 0)
+        is not amplified ~300-fold by the normaliser's ``eps`` once it varies (docs/naf.md, "On the courses")
     """
 
     action_space: spaces.Box
@@ -122,6 +139,7 @@ class NAFNetwork(BasePolicy):
         batch_norm: bool = False,
         max_log_diag: float = 5.0,
         normalize_images: bool = True,
+        batch_norm_input: bool = True,
     ):
         super().__init__(
             observation_space,
@@ -137,17 +155,22 @@ class NAFNetwork(BasePolicy):
         self.features_dim = features_dim
         self.share_trunk = check_flag("share_trunk", share_trunk)
         self.batch_norm = check_flag("batch_norm", batch_norm)
+        self.batch_norm_input = check_batch_norm_input(batch_norm_input, self.batch_norm)
         self.max_log_diag = float(max_log_diag)
         self.action_dim = n = int(np.prod(action_space.shape))
         latent_dim = net_arch[-1] if len(net_arch) > 0 else features_dim
 
         # V, mu and the n(n+1)/2 entries of L: linear heads on one trunk, or one MLP each (the paper)
         head_sizes = (1, n, n * (n + 1) // 2)
-        self.trunk = build_mlp(features_dim, net_arch, activation_fn, batch_norm) if share_trunk else nn.Sequential()
+        self.trunk = (
+            build_mlp(features_dim, net_arch, activation_fn, batch_norm, batch_norm_input) if share_trunk else nn.Sequential()
+        )
         heads = [
             nn.Linear(latent_dim, size)
             if share_trunk
-            else nn.Sequential(build_mlp(features_dim, net_arch, activation_fn, batch_norm), nn.Linear(latent_dim, size))
+            else nn.Sequential(
+                build_mlp(features_dim, net_arch, activation_fn, batch_norm, batch_norm_input), nn.Linear(latent_dim, size)
+            )
             for size in head_sizes
         ]
         self.value_net, self.mu_net, self.l_net = heads
@@ -286,6 +309,7 @@ class NAFNetwork(BasePolicy):
                 activation_fn=self.activation_fn,
                 share_trunk=self.share_trunk,
                 batch_norm=self.batch_norm,
+                batch_norm_input=self.batch_norm_input,
                 max_log_diag=self.max_log_diag,
                 features_extractor=self.features_extractor,
             )
@@ -318,6 +342,9 @@ class NAFPolicy(BasePolicy):
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
         (``None``: ``{"fused": True}`` for Adam/AdamW on torch >= 2.4)
     :param n_critics: Number of independent NAF networks (1: the paper; 2: clipped double-V targets)
+    :param batch_norm_input: With ``batch_norm``, whether the observation is normalised too (as in the paper); off,
+        only the hidden layers are, so that a feature constant in training (a flat course's terrain scan, variance 0)
+        is not amplified ~300-fold by the normaliser's ``eps`` once it varies (docs/naf.md, "On the courses")
     """
 
     naf_net: NAFNetwork
@@ -342,6 +369,7 @@ class NAFPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
+        batch_norm_input: bool = True,
     ):
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"NAF needs a Box action space, got {action_space}")
@@ -352,6 +380,7 @@ class NAFPolicy(BasePolicy):
         for i, width in enumerate(net_arch):
             check_int(f"net_arch[{i}]", width, 1)
         check_flag("batch_norm", batch_norm)
+        check_batch_norm_input(batch_norm_input, batch_norm)
         check_flag("share_trunk", share_trunk)
         check_number("max_log_diag", max_log_diag, 0.0, low_open=True)
         check_int("n_critics", n_critics, 1)
@@ -371,6 +400,7 @@ class NAFPolicy(BasePolicy):
         self.activation_fn = activation_fn
         self.share_trunk = share_trunk
         self.batch_norm = batch_norm
+        self.batch_norm_input = batch_norm_input
         self.max_log_diag = max_log_diag
         self.n_critics = n_critics
         self.net_args = {
@@ -380,6 +410,7 @@ class NAFPolicy(BasePolicy):
             "activation_fn": self.activation_fn,
             "share_trunk": self.share_trunk,
             "batch_norm": self.batch_norm,
+            "batch_norm_input": self.batch_norm_input,
             "max_log_diag": self.max_log_diag,
             "normalize_images": normalize_images,
         }
@@ -464,6 +495,7 @@ class NAFPolicy(BasePolicy):
                 activation_fn=self.net_args["activation_fn"],
                 share_trunk=self.net_args["share_trunk"],
                 batch_norm=self.net_args["batch_norm"],
+                batch_norm_input=self.net_args["batch_norm_input"],
                 max_log_diag=self.net_args["max_log_diag"],
                 n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
@@ -526,6 +558,9 @@ class MultiInputPolicy(NAFPolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
     :param n_critics: Number of independent NAF networks (2: clipped double-V targets)
+    :param batch_norm_input: With ``batch_norm``, whether the observation is normalised too (as in the paper); off,
+        only the hidden layers are, so that a feature constant in training (a flat course's terrain scan, variance 0)
+        is not amplified ~300-fold by the normaliser's ``eps`` once it varies (docs/naf.md, "On the courses")
     """
 
     def __init__(
@@ -544,6 +579,7 @@ class MultiInputPolicy(NAFPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 1,
+        batch_norm_input: bool = True,
     ):
         super().__init__(
             observation_space,
@@ -560,4 +596,5 @@ class MultiInputPolicy(NAFPolicy):
             optimizer_class,
             optimizer_kwargs,
             n_critics,
+            batch_norm_input,
         )
