@@ -113,11 +113,28 @@ def _box() -> Experiment:
         overrides={**naf.overrides, "learning_starts": 10_000},
         group=None,
     )
+    # Batch norm on the hidden layers only: the walker's input normaliser had variance 0 on the flat course's terrain scan
+    hidden_bn = {**NAF_WALKER, "policy_kwargs": {**NAF_WALKER["policy_kwargs"], "batch_norm_input": False}}
+    hidden_walker = replace(
+        walkers[1],
+        name="naf_walk_hbn",
+        label="NAF walker, batch norm on hidden layers only",
+        overrides={**SHORT_RUN, **hidden_bn},
+        group=None,
+    )
+    hidden_jumper = replace(
+        naf,
+        name="naf_box_hbn",
+        label="NAF walker (hidden batch norm) fine-tuned on boxes",
+        overrides={"learning_starts": 1000, **hidden_bn},
+        group=None,
+        init_from=hidden_walker.name,
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer),
+        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )
