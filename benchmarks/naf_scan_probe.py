@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -30,7 +31,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 
 COURSE = "SkillTree/CheetahBox-v0"
-COURSE_KWARGS = {"box_height": None, "terminate_when_flipped": True, "flip_penalty": 20.0}
+COURSE_KWARGS: dict[str, Any] = {"box_height": None, "terminate_when_flipped": True, "flip_penalty": 20.0}
 #: HalfCheetah-v5's observation size: the terrain scan follows it
 SCAN_START = 17
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"NAF": NAF, "DDPG": DDPG}
@@ -43,7 +44,7 @@ def input_batch_norm(model: BaseAlgorithm) -> th.nn.BatchNorm1d | None:
     """
     net = getattr(model.policy, "naf_net", None)
     first = net.trunk[0] if net is not None and len(net.trunk) > 0 else None
-    return first if isinstance(first, th.nn.BatchNorm1d) else None
+    return first if isinstance(first, th.nn.BatchNorm1d) and first.running_var is not None else None
 
 
 def probe(
@@ -96,8 +97,9 @@ def main() -> None:
     th.set_num_threads(1)
     model = ALGORITHMS[args.algo].load(args.model, device="cpu")
     norm = input_batch_norm(model)
-    if norm is not None:
-        print("input batch norm running variance on the scan:", np.round(norm.running_var[SCAN_START:].numpy(), 4).tolist())
+    variance = norm.running_var if norm is not None else None
+    if variance is not None:
+        print("input batch norm running variance on the scan:", np.round(variance[SCAN_START:].numpy(), 4).tolist())
     conditions: list[tuple[str, Callable[[np.ndarray], np.ndarray]]] = [
         ("as trained", lambda o: o),
         ("scan zeroed", scan_zeroed),
@@ -107,9 +109,9 @@ def main() -> None:
     for name, transform in conditions:
         cleared, flipped, furthest = probe(model, args.episodes, args.noise, args.seed, transform)
         print(f"{name:<16} {cleared:>7.2f} {flipped:>7.2f}  {furthest}")
-    if norm is not None:
+    if variance is not None:
         with th.no_grad():
-            norm.running_var[SCAN_START:] = 1.0
+            variance[SCAN_START:] = 1.0
         cleared, flipped, furthest = probe(model, args.episodes, args.noise, args.seed, lambda o: o)
         print(f"{'scan variance 1':<16} {cleared:>7.2f} {flipped:>7.2f}  {furthest}")
 
