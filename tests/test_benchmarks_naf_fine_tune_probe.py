@@ -1,6 +1,5 @@
 """benchmarks/naf_fine_tune_probe.py: frozen batch norm keeps its statistics while the weights train; updating moves them."""
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -9,24 +8,9 @@ import pytest
 import torch as th
 
 from sb3_skilltree.naf import NAF
+from tests.benchmark_helpers import load_benchmark
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "naf_fine_tune_probe.py"
 WALK = "SkillTree/CheetahWalk-v0"
-
-
-def load_benchmark():
-    spec = importlib.util.spec_from_file_location("naf_fine_tune_probe", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture(autouse=True)
-def _keep_torch_threads():
-    threads = th.get_num_threads()
-    yield
-    th.set_num_threads(threads)
 
 
 @pytest.fixture
@@ -38,7 +22,7 @@ def walker(tmp_path) -> Path:
 
 @pytest.mark.parametrize("frozen", [True, False])
 def test_fine_tune_freezes_or_updates_the_statistics(walker: Path, frozen: bool) -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("naf_fine_tune_probe")
     before = NAF.load(walker, device="cpu").policy.state_dict()
     after = benchmark.fine_tune(str(walker), WALK, steps=40, learning_starts=20, frozen=frozen, seed=0).policy.state_dict()
     stats = [key for key in before if key.startswith("naf_net.") and "running_" in key]
@@ -49,7 +33,7 @@ def test_fine_tune_freezes_or_updates_the_statistics(walker: Path, frozen: bool)
 
 
 def test_main_refuses_a_model_without_batch_norm(tmp_path, monkeypatch) -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("naf_fine_tune_probe")
     NAF("MlpPolicy", gym.make(WALK), policy_kwargs={"net_arch": [8]}, seed=0).save(tmp_path / "plain")
     monkeypatch.setattr(sys, "argv", ["naf_fine_tune_probe.py", str(tmp_path / "plain.zip")])
     with pytest.raises(SystemExit):

@@ -1,32 +1,13 @@
 """benchmarks/naf_scan_probe.py: it finds the input batch norm, blinds the scan and prints every condition."""
 
-import importlib.util
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import torch as th
 
 from sb3_skilltree.naf import NAF
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "naf_scan_probe.py"
-
-
-def load_benchmark():
-    spec = importlib.util.spec_from_file_location("naf_scan_probe", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture(autouse=True)
-def _keep_torch_threads():
-    threads = th.get_num_threads()
-    yield
-    th.set_num_threads(threads)
+from tests.benchmark_helpers import load_benchmark
 
 
 def make_naf(**policy_kwargs) -> NAF:
@@ -35,7 +16,7 @@ def make_naf(**policy_kwargs) -> NAF:
 
 
 def test_input_batch_norm_and_scan_zeroed() -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("naf_scan_probe")
     assert isinstance(benchmark.input_batch_norm(make_naf(batch_norm=True)), th.nn.BatchNorm1d)
     assert benchmark.input_batch_norm(make_naf(batch_norm=True, batch_norm_input=False)) is None
     assert benchmark.input_batch_norm(make_naf()) is None
@@ -45,7 +26,7 @@ def test_input_batch_norm_and_scan_zeroed() -> None:
 
 
 def test_main_prints_each_condition(tmp_path, monkeypatch, capsys) -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("naf_scan_probe")
     model = make_naf(batch_norm=True)
     model.save(tmp_path / "walker")
     monkeypatch.setattr(sys, "argv", ["naf_scan_probe.py", str(tmp_path / "walker.zip"), "--episodes", "1"])

@@ -1,33 +1,15 @@
 """benchmarks/update_speed.py runs end to end and its breakdown leaves NAF as it found it."""
 
-import importlib.util
 import sys
-from pathlib import Path
 
 import pytest
 import torch as th
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "update_speed.py"
-
-
-def load_benchmark():
-    spec = importlib.util.spec_from_file_location("update_speed", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture(autouse=True)
-def _keep_torch_threads():
-    # the benchmark sets torch's thread count; the other tests keep theirs
-    threads = th.get_num_threads()
-    yield
-    th.set_num_threads(threads)
+from tests.benchmark_helpers import load_benchmark
 
 
 def test_breakdown_prints_the_parts_and_restores_what_it_wrapped(monkeypatch, capsys) -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("update_speed")
     backward = th.Tensor.backward
     argv = ["update_speed.py", "--rounds", "1", "--block", "3", "--net-arch", "8", "--batch", "8", "--buffer", "64"]
     monkeypatch.setattr(sys, "argv", [*argv, "--breakdown"])
@@ -40,7 +22,7 @@ def test_breakdown_prints_the_parts_and_restores_what_it_wrapped(monkeypatch, ca
 
 
 def test_segment_timer_parts_add_up_to_the_total() -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("update_speed")
     args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "ddpg_gather": False, "buffer": 64, "batch": 8})()
     model = benchmark.make_models(args)["NAF"]
     parts = benchmark.SegmentTimer(model).run(gradient_steps=4, batch_size=8)
@@ -53,7 +35,7 @@ def test_segment_timer_parts_add_up_to_the_total() -> None:
 
 @pytest.mark.parametrize("ddpg_gather", [False, True])
 def test_ddpg_gets_nafs_buffer_only_when_asked(ddpg_gather: bool) -> None:
-    benchmark = load_benchmark()
+    benchmark = load_benchmark("update_speed")
     args = type("Args", (), {"net_arch": [8], "ddpg_fused": False, "ddpg_gather": ddpg_gather, "buffer": 64, "batch": 8})()
     models = benchmark.make_models(args)
     assert type(models["NAF"].replay_buffer) is benchmark.GatherReplayBuffer
