@@ -8,7 +8,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_skilltree.common.buffers import GatherReplayBuffer
+from sb3_skilltree.common.buffers import GatherReplayBuffer, append_transitions
 from sb3_skilltree.naf import NAF
 from tests.test_naf_run import DictPointEnv
 
@@ -104,3 +104,67 @@ def test_naf_trains_exactly_as_with_sb3s_buffer() -> None:
         model = NAF("MlpPolicy", "Pendulum-v1", replay_buffer_class=buffer_class, **kwargs).learn(400)
         weights.append([param.detach().clone() for param in model.policy.parameters()])
     assert all(th.equal(a, b) for a, b in zip(*weights, strict=True))
+
+
+def transitions(buffer: ReplayBuffer) -> dict[str, np.ndarray]:
+    """A non-memory-saving buffer's transitions, oldest first."""
+    order = np.roll(np.arange(buffer.buffer_size), -buffer.pos) if buffer.full else np.arange(buffer.pos)
+    fields = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+    return {name: getattr(buffer, name)[order] for name in fields}
+
+
+@pytest.mark.parametrize("n_added", [25, 97])  # partly filled, and wrapped around (oldest at pos)
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_append_transitions_puts_the_source_oldest_first_after_the_targets(n_added: int, n_envs: int) -> None:
+    source, _ = filled_pair(n_envs, False, n_added)
+    target, _ = filled_pair(n_envs, False, 7, buffer_size=60 * n_envs)  # SB3 holds buffer_size // n_envs rows
+    before = transitions(target)
+    append_transitions(target, source)
+    after, expected = transitions(target), transitions(source)
+    count = min(n_added, 40 // n_envs)
+    assert target.pos == 7 + count and not target.full and target.size() == 7 + count
+    for name, values in after.items():
+        assert np.array_equal(values[:7], before[name]), name
+        assert np.array_equal(values[7:], expected[name]), name
+    # What the source added last is the target's newest transition
+    assert np.array_equal(target.observations[target.pos - 1], source.observations[(source.pos - 1) % source.buffer_size])
+
+
+def test_append_transitions_filling_the_target_wraps_it() -> None:
+    source, _ = filled_pair(1, False, 25)
+    target = ReplayBuffer(25, OBS_SPACE, ACTION_SPACE, handle_timeout_termination=True)
+    append_transitions(target, source)
+    assert target.full and target.pos == 0 and np.array_equal(transitions(target)["rewards"], transitions(source)["rewards"])
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda s: ReplayBuffer(30, OBS_SPACE, ACTION_SPACE), r"room for 30 transitions, the source holds 40"),
+        (lambda s: ReplayBuffer(90, OBS_SPACE, spaces.Box(-1, 1, (3,), np.float32)), r"source buffer's action_space"),
+        (
+            lambda s: ReplayBuffer(90, OBS_SPACE, ACTION_SPACE, n_envs=2),
+            r"source buffer's n_envs 1 differs from the target's 2",
+        ),
+        (
+            lambda s: ReplayBuffer(90, OBS_SPACE, ACTION_SPACE, optimize_memory_usage=True, handle_timeout_termination=False),
+            r"optimize_memory_usage False differs from the target's True",
+        ),
+    ],
+)
+def test_append_transitions_refuses_what_does_not_fit(make, match) -> None:
+    source, _ = filled_pair(1, False, 50)
+    target = make(source)
+    with pytest.raises(ValueError, match=match):
+        append_transitions(target, source)
+    assert target.pos == 0 and not target.full  # nothing written
+
+
+def test_append_transitions_refuses_other_buffers() -> None:
+    source, _ = filled_pair(1, True, 10)
+    with pytest.raises(ValueError, match=r"optimize_memory_usage=True .* not supported"):
+        append_transitions(
+            ReplayBuffer(90, OBS_SPACE, ACTION_SPACE, optimize_memory_usage=True, handle_timeout_termination=False), source
+        )
+    with pytest.raises(TypeError, match=r"source must be an SB3 ReplayBuffer, got dict"):
+        append_transitions(ReplayBuffer(90, OBS_SPACE, ACTION_SPACE), {})  # type: ignore[arg-type]

@@ -3,9 +3,11 @@
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import DDPG
+from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_skilltree.experiments import Arm, launch, check_experiment, get_experiment, run_experiment, write_report
 from sb3_skilltree.experiments.export import export_run_skill
@@ -116,7 +118,10 @@ def test_a_finished_base_without_its_model_is_refused_before_training(tmp_path):
     run_experiment(replace(experiment, arms=experiment.arms[1:]), runs_dir=tmp_path, workers=1, progress_bar=False)
     folder = run_dir(tmp_path, experiment, experiment.arm("walk"), 0)
     (folder / "model.zip").unlink()
-    with pytest.raises(ValueError, match=r"init_from 'walk' seed 0 finished without its model .* delete .*seed0 to train"):
+    with pytest.raises(
+        ValueError,
+        match=r"init_from 'walk' seed 0 finished without its model.zip \(not in .*seed0\), so .* delete .*seed0 to train",
+    ):
         check_experiment(experiment, None, tmp_path)
 
 
@@ -183,3 +188,55 @@ def test_the_box_experiment_fine_tunes_each_algorithms_walker(tmp_path):
     setups = [arm_setup(a, 6) for a in (walker, jumper)]
     assert setups[0][2]["gradient_steps"] == setups[1][2]["gradient_steps"] == 2
     assert json.dumps(setups[0][2]["policy_kwargs"]) == json.dumps(setups[1][2]["policy_kwargs"])
+
+
+def test_an_init_buffer_run_starts_with_its_bases_transitions(tmp_path, monkeypatch):
+    experiment = chain_experiment(seeds=(0,))
+    experiment = _with(_with(experiment, "box", init_buffer=True), "walk", keep_buffer=True)
+    started = {}
+    make_model = RunContext.make_model
+
+    def recording(context):
+        model = make_model(context)
+        buffer = model.replay_buffer
+        started[context.arm.name] = (buffer.buffer_size, buffer.pos, buffer.observations[: buffer.pos].copy())
+        return model
+
+    monkeypatch.setattr(RunContext, "make_model", recording)
+    run_experiment(experiment, runs_dir=tmp_path, workers=1, progress_bar=False, log=lambda _: None)
+    folders = {name: run_dir(tmp_path, experiment, experiment.arm(name), 0) for name in ("walk", "box", "box2")}
+    # Only the keep_buffer arm's run keeps its buffer; the checkpoints are gone
+    assert [(folders[n] / "replay_buffer.pkl").is_file() for n in ("walk", "box", "box2")] == [True, False, False]
+    assert not any((folder / "checkpoints").exists() for folder in folders.values())
+    walked = load_from_pkl(folders["walk"] / "replay_buffer.pkl")
+    assert walked.full and walked.buffer_size == 300  # the walker's own 300 steps
+    # The jumper's buffer holds the walker's 300 transitions, oldest first, and room for its own 200
+    size, pos, observations = started["box"]
+    assert (size, pos) == (500, 300)
+    assert np.array_equal(observations, walked.observations)
+    assert started["box2"][:2] == (200, 0) and started["walk"][:2] == (300, 0)  # a plain init_from starts empty
+
+
+def test_init_buffer_bad_input_is_refused_before_training(tmp_path):
+    experiment = chain_experiment(seeds=(0,))
+    with pytest.raises(ValueError, match=r"arm 'walk': init_buffer=True needs init_from"):
+        check_experiment(_with(experiment, "walk", init_buffer=True), None, tmp_path)
+    with pytest.raises(TypeError, match=r"arm 'box': init_buffer must be a bool, got 'yes'"):
+        check_experiment(_with(experiment, "box", init_buffer="yes"), None, tmp_path)
+    with pytest.raises(TypeError, match=r"arm 'walk': keep_buffer must be a bool, got 1"):
+        check_experiment(_with(experiment, "walk", keep_buffer=1), None, tmp_path)
+    with pytest.raises(ValueError, match=r"init_from 'walk', whose runs do not keep their replay buffer: set keep_buffer"):
+        check_experiment(_with(experiment, "box", init_buffer=True), None, tmp_path)
+    experiment = _with(experiment, "walk", keep_buffer=True)
+    scaled = {**TINY, "env_wrapper": [{"sb3_skilltree.wrappers.ScaleReward": {"scale": 0.1}}]}
+    with pytest.raises(ValueError, match=r"init_buffer with init_from 'walk': its env_wrapper \[\] differs from this arm's"):
+        check_experiment(_with(experiment, "box", init_buffer=True, overrides=scaled), None, tmp_path)
+    # A base that finished before it was asked to keep its buffer did not keep it
+    plain = _with(replace(experiment, arms=experiment.arms[2:]), "walk", keep_buffer=False)
+    run_experiment(plain, runs_dir=tmp_path, workers=1, progress_bar=False)
+    with pytest.raises(ValueError, match=r"init_from 'walk' seed 0 finished without its replay_buffer.pkl .* delete"):
+        check_experiment(_with(experiment, "box", init_buffer=True), None, tmp_path)
+    buffered = _with(experiment, "box", init_buffer=True)
+    with pytest.raises(RuntimeError, match=r"starts from walk seed 0 and its replay buffer, which that run did not keep"):
+        run_one(buffered, buffered.arm("box"), 0, tmp_path)
+    assert not run_dir(tmp_path, experiment, experiment.arm("box"), 0).exists()

@@ -60,3 +60,38 @@ class GatherReplayBuffer(ReplayBuffer):
             self._normalize_reward(self._take(self.rewards, rows).reshape(-1, 1), env),
         )
         return ReplayBufferSamples(*(self._to_tensor(np.ascontiguousarray(array)) for array in data))
+
+
+def append_transitions(target: ReplayBuffer, source: ReplayBuffer) -> None:
+    """
+    Add every transition of ``source``, oldest first, to ``target`` after the ones it holds: a fine-tuned model's
+    buffer can start with the transitions of the run it starts from, and keep them while its own are added.
+
+    :param target: A buffer with room for all of ``source``'s transitions after its own (a fresh one, usually)
+    :param source: A buffer of the same spaces, number of envs and layout (e.g. one loaded with ``load_from_pkl``)
+    :raises TypeError: ``source`` or ``target`` is not an SB3 ``ReplayBuffer``
+    :raises ValueError: their spaces, number of envs or memory layout differ, or ``target`` has no room for them
+    """
+    for name, buffer in (("target", target), ("source", source)):
+        if not isinstance(buffer, ReplayBuffer):
+            raise TypeError(f"append_transitions: {name} must be an SB3 ReplayBuffer, got {type(buffer).__name__}")
+    for attribute in ("observation_space", "action_space", "n_envs", "optimize_memory_usage"):
+        theirs, ours = getattr(source, attribute), getattr(target, attribute)
+        if theirs != ours:
+            raise ValueError(f"append_transitions: the source buffer's {attribute} {theirs} differs from the target's {ours}")
+    if source.optimize_memory_usage:
+        raise ValueError(
+            "append_transitions: buffers with optimize_memory_usage=True (obs and next_obs in one array) are not supported"
+        )
+    count, start = source.size(), target.pos
+    if target.full or target.buffer_size - start < count:
+        free = 0 if target.full else target.buffer_size - start
+        raise ValueError(f"append_transitions: the target buffer has room for {free} transitions, the source holds {count}")
+    # A full source wrapped around: its oldest transition is at ``pos``
+    order = np.roll(np.arange(source.buffer_size), -source.pos)[:count] if source.full else np.arange(count)
+    for field in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        getattr(target, field)[start : start + count] = getattr(source, field)[order]
+    target.pos = start + count
+    target.full = target.pos == target.buffer_size
+    if target.full:
+        target.pos = 0

@@ -46,8 +46,12 @@ class Arm:
         trained, for the tables); such an arm has one seed's run, whatever the seed
     :param init_from: another flat arm of the experiment, same algorithm and network, whose finished run of the same
         seed each run of this arm starts from (its final networks and optimiser state; the replay buffer starts
-        empty), as a tree node's ``init_from`` does; its runs go after that arm's and its steps count in this arm's
-        whole budget
+        empty unless ``init_buffer``), as a tree node's ``init_from`` does; its runs go after that arm's and its steps
+        count in this arm's whole budget
+    :param init_buffer: with ``init_from``, start from that run's final replay buffer too: its transitions come first
+        and stay, this run's are added after them (the buffer holds both); that arm must ``keep_buffer``
+    :param keep_buffer: a finished run keeps its final replay buffer (``replay_buffer.pkl`` in its folder, for an
+        ``init_buffer`` arm to start from), instead of dropping it with the checkpoint
     """
 
     name: str
@@ -67,6 +71,8 @@ class Arm:
     skill_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
     shipped: str | None = None
     init_from: str | None = None
+    init_buffer: bool = False
+    keep_buffer: bool = False
 
     @property
     def is_meta(self) -> bool:

@@ -6,20 +6,32 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from sb3_skilltree.checkpoint import read_checkpoint
+from sb3_skilltree.checkpoint import REPLAY_BUFFER, read_checkpoint
 from sb3_skilltree.common.algorithms import ALGORITHMS
 from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import PRETRAINED
-from sb3_skilltree.experiments.arms import Arm, Experiment
+from sb3_skilltree.experiments.arms import Arm, Experiment, arm_nodes
 from sb3_skilltree.experiments.runner import RESULT, arm_seeds, run_dir
 from sb3_skilltree.experiments.training import arm_setup
+from sb3_skilltree.tree.build import node_setup
 
 #: Arm fields that only shape training: a ``shipped`` arm (evaluated as it is) must leave them empty.
-SHIPPED_IGNORES = ("env_kwargs", "overrides", "node_kwargs", "skill_kwargs", "budget_of", "seeds", "init_from")
+SHIPPED_IGNORES = (
+    "env_kwargs",
+    "overrides",
+    "node_kwargs",
+    "skill_kwargs",
+    "budget_of",
+    "seeds",
+    "init_from",
+    "init_buffer",
+    "keep_buffer",
+)
 
 
 def _check_seeds(experiment: Experiment, seeds: Sequence[int] | None) -> None:
@@ -110,13 +122,32 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
     missing = sorted(set(arm_seeds(experiment, arm, seeds)) - set(arm_seeds(experiment, base, seeds)))
     if missing:
         raise ValueError(f"{where}: seeds {missing} have no run of init_from {base.name!r} to start from")
+    if arm.init_buffer and not base.keep_buffer:
+        raise ValueError(
+            f"{where}: init_buffer with init_from {base.name!r}, whose runs do not keep their replay buffer: set "
+            f"keep_buffer=True on {base.name!r}"
+        )
+    wrappers = [_wrappers(a, experiment, n_actions) for a in (base, arm)] if arm.init_buffer else []
+    if wrappers and wrappers[0] != wrappers[1]:
+        raise ValueError(
+            f"{where}: init_buffer with init_from {base.name!r}: its env_wrapper {wrappers[0]} differs from this arm's "
+            f"{wrappers[1]}, so the rewards and observations in its buffer would not be this arm's"
+        )
+    kept = ("model.zip", *([REPLAY_BUFFER] if arm.init_buffer else []))
     for seed in arm_seeds(experiment, arm, seeds):
         folder = run_dir(runs_dir, experiment, base, seed)
-        if (folder / RESULT).is_file() and not (folder / "model.zip").is_file():
+        missing_files = [name for name in kept if not (folder / name).is_file()]
+        if (folder / RESULT).is_file() and missing_files:
             raise ValueError(
-                f"{where}: init_from {base.name!r} seed {seed} finished without its model ({folder / 'model.zip'} is "
-                f"missing), so this arm cannot start from it: delete {folder} to train it again"
+                f"{where}: init_from {base.name!r} seed {seed} finished without its {' and '.join(missing_files)} (not in "
+                f"{folder}), so this arm cannot start from it: delete {folder} to train it again"
             )
+
+
+def _wrappers(arm: Arm, experiment: Experiment, n_actions: int) -> list[Any]:
+    """The arm's zoo ``env_wrapper`` entries (what its model's env adds between the course and the replay buffer)."""
+    node, _ = arm_nodes(arm, hyperparams_dir=experiment.hyperparams_dir)
+    return list(node_setup(node, n_actions).wrappers)
 
 
 def _check_run_folder(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Path) -> None:
@@ -153,7 +184,17 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     _check_numbers(experiment)
     for arm in experiment.arms:
         _check_arm(experiment, arm)
+        for flag in ("init_buffer", "keep_buffer"):
+            if not isinstance(getattr(arm, flag), bool):
+                raise TypeError(
+                    f"experiment {experiment.name!r}, arm {arm.name!r}: {flag} must be a bool, got {getattr(arm, flag)!r}"
+                )
         if arm.init_from is not None:
             _check_init_from(experiment, arm, seeds, runs_dir)
+        elif arm.init_buffer and arm.trains:
+            raise ValueError(
+                f"experiment {experiment.name!r}, arm {arm.name!r}: init_buffer=True needs init_from (the run whose replay "
+                "buffer this arm's runs start with)"
+            )
         for seed in arm_seeds(experiment, arm, seeds):
             _check_run_folder(experiment, arm, seed, runs_dir)

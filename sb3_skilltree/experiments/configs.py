@@ -86,7 +86,17 @@ def _box() -> Experiment:
     walk, box, drawn = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0", {"box_height": None}
     tuning: dict[str, dict[str, Any]] = {"DDPG": {}, "NAF": NAF_WALKER}
     walkers = tuple(
-        Arm(f"{algo.lower()}_walk", f"{algo} walker", algo, walk, 30_000, TRAIN_KWARGS, overrides=SHORT_RUN, group="walker")
+        Arm(
+            f"{algo.lower()}_walk",
+            f"{algo} walker",
+            algo,
+            walk,
+            30_000,
+            TRAIN_KWARGS,
+            overrides=SHORT_RUN,
+            group="walker",
+            keep_buffer=algo == "DDPG",  # for ddpg_box_buf
+        )
         for algo in ("DDPG", "NAF")
     )
     jumpers = tuple(
@@ -121,6 +131,7 @@ def _box() -> Experiment:
         label="NAF walker, batch norm on hidden layers only",
         overrides={**SHORT_RUN, **hidden_bn},
         group=None,
+        keep_buffer=True,
     )
     hidden_jumper = replace(
         naf,
@@ -130,11 +141,16 @@ def _box() -> Experiment:
         group=None,
         init_from=hidden_walker.name,
     )
+    # Fine-tuning that keeps the walker's replay buffer (its 30k flat-ground transitions stay in every batch's draw)
+    kept = tuple(
+        replace(jumper, name=f"{jumper.name}_buf", label=f"{jumper.label}, walker's buffer kept", group=None, init_buffer=True)
+        for jumper in (jumpers[0], hidden_jumper)
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper),
+        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )

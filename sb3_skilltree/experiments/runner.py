@@ -4,8 +4,9 @@ tasks that run many are :mod:`~sb3_skilltree.experiments.launch`'s).
 Each run folder holds ``monitor.csv`` (SB3 Monitor, with the course metrics), ``evaluations.csv`` (one row per
 evaluation episode during training), ``checkpoints/`` while it trains (model and replay buffer, see
 :func:`~sb3_skilltree.checkpoint.learn_resumable`) and, once finished, ``result.json`` (the final evaluation) and
-``model.zip`` (the final model, which an ``init_from`` arm's runs start from; the checkpoint is then deleted). A run
-with a ``result.json`` is not rerun; an interrupted one resumes from its last checkpoint.
+``model.zip`` (the final model, which an ``init_from`` arm's runs start from; the checkpoint is then deleted, but for
+its ``replay_buffer.pkl`` where the arm has ``keep_buffer``). A run with a ``result.json`` is not
+rerun; an interrupted one resumes from its last checkpoint.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_skilltree.callbacks import CourseMetricsCallback
-from sb3_skilltree.checkpoint import learn_resumable, read_checkpoint
+from sb3_skilltree.checkpoint import REPLAY_BUFFER, learn_resumable, read_checkpoint
 from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.experiments.arms import Arm, Experiment, shipped_training_steps, skill_training_steps
 from sb3_skilltree.experiments.lease import DEFAULT_HEARTBEAT, DEFAULT_TTL, Lease, LeaseCallback
@@ -113,8 +114,14 @@ def _callbacks(
     return callbacks
 
 
-def _finish(directory: Path, result: dict[str, Any]) -> None:
-    """Write ``result.json`` atomically, keep the final model and drop the checkpoint."""
+def _finish(directory: Path, result: dict[str, Any], keep_buffer: bool) -> None:
+    """Write ``result.json`` atomically, keep the final model (and, with ``keep_buffer``, the replay buffer) and drop
+    the checkpoint."""
+    # The buffer first, as a second name of the checkpoint's file (no copy; the checkpoint stays whole until the result
+    # is written): a run with its result.json has everything it keeps
+    if keep_buffer:
+        (directory / REPLAY_BUFFER).unlink(missing_ok=True)
+        os.link(directory / "checkpoints" / REPLAY_BUFFER, directory / REPLAY_BUFFER)
     temporary = directory / (RESULT + ".tmp")
     temporary.write_text(json.dumps(result, indent=2))
     os.replace(temporary, directory / RESULT)
@@ -154,6 +161,7 @@ def run_one(
         return json.loads((directory / RESULT).read_text())
     checkpoint = read_checkpoint(directory / "checkpoints")
     start_from = _start_from(experiment, arm, seed, runs_dir) if checkpoint is None else None
+    start_buffer = start_from.with_name(REPLAY_BUFFER) if start_from is not None and arm.init_buffer else None
     directory.mkdir(parents=True, exist_ok=True)
     if not arm.trains:
         return _evaluate_shipped(experiment, arm, directory, lease)
@@ -161,7 +169,7 @@ def run_one(
     resume_state = dict(checkpoint.get("extra", {})) if checkpoint else None
     truncate_evaluations(directory / "evaluations.csv", int(checkpoint["num_timesteps"]) if checkpoint else 0)
     tensorboard = None if tensorboard_log is None else str(Path(tensorboard_log) / experiment.name)
-    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard, start_from)
+    context = RunContext(arm, seed, directory, resume_state, experiment.hyperparams_dir, tensorboard, start_from, start_buffer)
     clock = _RunClock(context, resume_state)
     per_meta_step = arm.option_steps if arm.is_meta else 1  # checkpoint_freq is given in low-level steps
     callbacks = _callbacks(experiment, arm, seed, context, directory, progress_bar, position)
@@ -193,7 +201,7 @@ def run_one(
     }
     if lease is not None:
         lease.check()
-    _finish(directory, result)
+    _finish(directory, result, keep_buffer=arm.keep_buffer)
     return result
 
 
@@ -205,10 +213,13 @@ def _start_from(experiment: Experiment, arm: Arm, seed: int, runs_dir: str | Pat
     if arm.init_from is None:
         return None
     base = run_dir(runs_dir, experiment, experiment.arm(arm.init_from), seed)
+    where = f"{experiment.name}/{arm.name} seed {seed} starts from {arm.init_from} seed {seed}"
     if not (base / RESULT).is_file() or not (base / "model.zip").is_file():
+        raise RuntimeError(f"{where}, which has not finished (no {RESULT} and model.zip in {base}): run that arm first")
+    if arm.init_buffer and not (base / REPLAY_BUFFER).is_file():
         raise RuntimeError(
-            f"{experiment.name}/{arm.name} seed {seed} starts from {arm.init_from} seed {seed}, which has not finished "
-            f"(no {RESULT} and model.zip in {base}): run that arm first"
+            f"{where} and its replay buffer, which that run did not keep (no {REPLAY_BUFFER} in {base}; its arm needs "
+            f"keep_buffer=True): delete {base} to train it again"
         )
     return base / "model.zip"
 

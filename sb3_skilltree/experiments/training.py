@@ -14,9 +14,11 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.save_util import load_from_pkl
 from tqdm.auto import tqdm
 
 from sb3_skilltree.callbacks import record_evaluation
+from sb3_skilltree.common.buffers import append_transitions
 from sb3_skilltree.evaluation import EpisodeStats, Observe, evaluate, mean_figures
 from sb3_skilltree.experiments.choices import ChoiceMap
 from sb3_skilltree.experiments.arms import Arm, arm_nodes
@@ -95,6 +97,8 @@ class RunContext:
     :param tensorboard_log: the model's TensorBoard folder (None: none)
     :param start_from: an SB3 ``.zip`` of the same algorithm and network whose parameters (networks and optimisers) a
         fresh model starts from (the ``init_from`` arm's run; a checkpoint, when resuming, replaces them)
+    :param start_buffer: a pickled replay buffer whose transitions a fresh model's buffer starts with, its own added
+        after them (an ``init_buffer`` arm; the buffer is made large enough for both)
     """
 
     def __init__(
@@ -106,8 +110,10 @@ class RunContext:
         hyperparams_dir: str | None = None,
         tensorboard_log: str | None = None,
         start_from: Path | None = None,
+        start_buffer: Path | None = None,
     ) -> None:
         self.arm, self.seed, self.tensorboard_log, self.start_from = arm, seed, tensorboard_log, start_from
+        self.start_buffer = None if start_buffer is None else load_from_pkl(start_buffer)
         self.counter = LowLevelStepCounter(gym.make(arm.course, **arm.env_kwargs))
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
@@ -118,7 +124,8 @@ class RunContext:
         self.kwargs = self.setup.kwargs
         # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
         # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
-        self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps)
+        inherited = 0 if self.start_buffer is None else self.start_buffer.size()
+        self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps + inherited)
         self.monitor_path = directory / "monitor.csv"
         if resume_state is not None:
             # Episodes logged after the checkpoint happen again after the resume: drop them.
@@ -144,6 +151,8 @@ class RunContext:
         model = self.setup.algorithm(self.setup.policy, self.env, seed=self.seed, verbose=0, device="cpu", **kwargs)
         if self.start_from is not None:
             model.set_parameters(str(self.start_from), exact_match=True, device=model.device)
+        if self.start_buffer is not None:
+            append_transitions(model.replay_buffer, self.start_buffer)  # type: ignore[attr-defined]
         return model
 
     def evaluate(
