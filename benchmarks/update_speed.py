@@ -122,6 +122,23 @@ class SegmentTimer:
 
         return timed
 
+    def _timed_batches(self, func: Callable[..., Any]) -> Callable[..., Any]:
+        """``sample_batches`` with each minibatch's ``next`` timed as sampling (its draws and gathers happen there)."""
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            batches = func(*args, **kwargs)
+            while True:
+                start = time.perf_counter()
+                try:
+                    batch = next(batches)
+                except StopIteration:
+                    return
+                finally:
+                    self.seconds["sampling"] += time.perf_counter() - start
+                yield batch
+
+        return timed
+
     def run(self, gradient_steps: int, batch_size: int) -> dict[str, float]:
         """
         :param gradient_steps: Updates to time
@@ -141,6 +158,10 @@ class SegmentTimer:
         try:
             for obj, name, part in patched:
                 setattr(obj, name, self._timed(part, getattr(obj, name)))
+            if hasattr(model.replay_buffer, "sample_batches"):  # NAF's default buffer hands out a call's minibatches
+                before.append(vars(model.replay_buffer).get("sample_batches", _MISSING))
+                patched.append((model.replay_buffer, "sample_batches", "sampling"))
+                model.replay_buffer.sample_batches = self._timed_batches(model.replay_buffer.sample_batches)
             th.Tensor.backward = self._timed("backward", backward)  # type: ignore[method-assign]
             start = time.perf_counter()
             model.train(gradient_steps=gradient_steps, batch_size=batch_size)

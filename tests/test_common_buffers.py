@@ -81,6 +81,38 @@ def test_samples_are_normalised_like_sb3s() -> None:
     assert not th.equal(expected.rewards, th.from_numpy(reference.rewards[:8, :1]))  # it did normalise
 
 
+@pytest.mark.parametrize("n_envs", [1, 3])
+@pytest.mark.parametrize("optimize_memory_usage", [False, True])
+@pytest.mark.parametrize("n_added", [25, 97])
+@pytest.mark.parametrize("chunk", [1, 3, 32])
+def test_sample_batches_are_sb3s_minibatches_in_order(
+    n_envs: int, optimize_memory_usage: bool, n_added: int, chunk: int
+) -> None:
+    reference, gathered = filled_pair(n_envs, optimize_memory_usage, n_added)
+    np.random.seed(3)
+    expected = [reference.sample(16) for _ in range(7)]
+    next_draw = np.random.randint(1 << 30)
+    np.random.seed(3)
+    batches = list(gathered.sample_batches(7, 16, chunk=chunk))
+    assert len(batches) == 7 and np.random.randint(1 << 30) == next_draw  # the same draws, no more
+    for want, got in zip(expected, batches, strict=True):
+        assert_same_samples(want, got)
+        assert got.discounts is None and got.observations.is_contiguous()
+
+
+def test_sample_batches_normalise_as_sample_does() -> None:
+    reference, gathered = filled_pair(2, False, 30)
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")] * 2))
+    venv.obs_rms.mean, venv.obs_rms.var = np.arange(5.0), np.arange(1.0, 6.0)
+    venv.ret_rms.var = np.array(4.0)
+    venv.observation_space = OBS_SPACE
+    np.random.seed(2)
+    expected = [reference.sample(8, env=venv) for _ in range(3)]
+    np.random.seed(2)
+    for want, got in zip(expected, gathered.sample_batches(3, 8, env=venv), strict=True):
+        assert_same_samples(want, got)
+
+
 def test_samples_do_not_alias_the_storage() -> None:
     _, gathered = filled_pair(1, False, 30)
     sample = gathered.sample(4)

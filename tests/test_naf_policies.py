@@ -306,3 +306,30 @@ def test_stacked_heads_match_the_separate_products_up_to_rounding(action_dim: in
     th.testing.assert_close(results[0][0], results[1][0], rtol=1e-5, atol=1e-6)
     for stacked, separate in zip(results[0][1], results[1][1], strict=True):
         th.testing.assert_close(stacked, separate, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("action_dim", [1, 2, 6])
+def test_quadratic_form_without_l_matches_the_product_with_l(action_dim: int) -> None:
+    # evaluate() sums L^T (u - mu) from L's entries (index_add_) instead of building L for a batched product
+    net = make_policy(5, action_dim, net_arch=[32, 32]).naf_net
+    obs, actions = th.randn(256, 5), th.rand(256, action_dim) * 2 - 1
+    results = []
+    for advantages in (
+        lambda: net.evaluate(obs, actions).advantages,
+        lambda: through_l(net, obs, actions),
+    ):
+        net.zero_grad()
+        value = advantages()
+        value.sum().backward()
+        results.append((value.detach(), [param.grad.clone() for param in net.parameters() if param.grad is not None]))
+    th.testing.assert_close(results[0][0], results[1][0], rtol=1e-6, atol=1e-7)
+    for ours, theirs in zip(results[0][1], results[1][1], strict=True):
+        th.testing.assert_close(ours, theirs, rtol=1e-5, atol=1e-7)
+
+
+def through_l(net: NAFNetwork, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """A(x, u) = -1/2 ||L^T (u - mu)||^2 with L built and multiplied, from the same stacked heads as evaluate()."""
+    _, mu_raw, diagonal, lower = net._heads(net._latent(obs))
+    chol, _ = net._cholesky_from_entries(diagonal, lower)
+    projected = th.bmm((actions - th.tanh(mu_raw)).unsqueeze(1), chol).squeeze(1)
+    return -0.5 * projected.square().sum(dim=1, keepdim=True)

@@ -1,6 +1,9 @@
-"""A replay buffer that samples SB3's minibatches with fewer copies: NAF's default buffer."""
+"""Replay buffers: NAF's default one, which samples SB3's minibatches with fewer copies, and copying one buffer's
+transitions into another."""
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 import torch as th
@@ -43,6 +46,55 @@ class GatherReplayBuffer(ReplayBuffer):
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
         # Sample randomly the env idx (SB3's draw, after the rows' draw in ``sample``)
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        return self._gather(batch_inds, env_indices, env)
+
+    def _batch_indices(self, batch_size: int) -> np.ndarray:
+        """
+        The rows of one minibatch, drawn as SB3's ``ReplayBuffer.sample`` draws them (never the row at ``pos`` with
+        ``optimize_memory_usage``: its next observation is not stored yet).
+
+        :param batch_size: Number of transitions
+        """
+        if not self.optimize_memory_usage:
+            return np.random.randint(0, self.buffer_size if self.full else self.pos, size=batch_size)
+        if self.full:
+            return (np.random.randint(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
+        return np.random.randint(0, self.pos, size=batch_size)
+
+    def sample_batches(
+        self, count: int, batch_size: int, env: VecNormalize | None = None, chunk: int = 32
+    ) -> Iterator[ReplayBufferSamples]:
+        """
+        ``count`` minibatches, the ones ``count`` calls of ``sample(batch_size, env)`` would return, in the same
+        order and with the same draws: the draws of up to ``chunk`` minibatches are made first, then their rows
+        gathered with one ``np.take`` per field and handed out as views (a few ops per minibatch instead of ~15).
+        Nothing may draw from NumPy's global generator, or add to the buffer, between two minibatches.
+
+        :param count: Number of minibatches
+        :param batch_size: Transitions per minibatch
+        :param env: ``VecNormalize`` to normalise with, as in ``sample``
+        :param chunk: Most minibatches gathered together (bounds the memory: ``chunk * batch_size`` transitions)
+        """
+        for start in range(0, count, chunk):
+            size = min(chunk, count - start)
+            draws = []
+            for _ in range(size):  # SB3's order: a minibatch's rows, then its envs
+                batch_inds = self._batch_indices(batch_size)
+                draws.append((batch_inds, np.random.randint(0, high=self.n_envs, size=(batch_size,))))
+            batch_inds, env_indices = (np.concatenate(column) for column in zip(*draws, strict=True))
+            gathered = self._gather(batch_inds, env_indices, env)
+            fields = (gathered.observations, gathered.actions, gathered.next_observations, gathered.dones, gathered.rewards)
+            for i in range(size):
+                part = slice(i * batch_size, (i + 1) * batch_size)
+                yield ReplayBufferSamples(*(field[part] for field in fields))
+
+    def _gather(self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None) -> ReplayBufferSamples:
+        """
+        :param batch_inds: The transitions' rows
+        :param env_indices: Their envs
+        :param env: ``VecNormalize`` to normalise with
+        :return: The transitions, as ``ReplayBuffer._get_samples`` returns them
+        """
         rows = batch_inds * self.n_envs + env_indices
 
         if self.optimize_memory_usage:

@@ -335,9 +335,18 @@ class NAF(OffPolicyAlgorithm):
         # The logged outputs of the minibatches stay on the device (detached); their statistics are computed after the loop
         losses: list[float] = []
         batch_stats: list[tuple[th.Tensor, ...]] = []
+        # NAF's default buffer draws the call's minibatches as many ``sample`` calls would and gathers them together
+        batches = (
+            self.replay_buffer.sample_batches(gradient_steps, batch_size, env=self._vec_normalize_env)
+            if isinstance(self.replay_buffer, GatherReplayBuffer)
+            else None
+        )
         for step in range(gradient_steps):
             # Sample a random minibatch of N transitions from R (Algorithm 1)
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            if batches is not None:
+                replay_data = next(batches)
+            else:
+                replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
 

@@ -182,7 +182,12 @@ class NAFNetwork(BasePolicy):
         diag = th.arange(n)
         flat_index = th.cat((diag * n + diag, rows * n + cols))
         self.register_buffer("tril_flat_index", flat_index, persistent=False)
+        # Row and column of each strictly lower entry, for the quadratic form without L (``evaluate``)
+        self.register_buffer("tril_rows", rows, persistent=False)
+        self.register_buffer("tril_cols", cols, persistent=False)
         self.tril_flat_index: th.Tensor
+        self.tril_rows: th.Tensor
+        self.tril_cols: th.Tensor
 
     def _latent(self, obs: PyTorchObs) -> th.Tensor:
         return self.trunk(self.extract_features(obs, self.features_extractor))
@@ -226,6 +231,15 @@ class NAFNetwork(BasePolicy):
         diagonal, lower = self.l_net(latent).split((n, n * (n - 1) // 2), dim=1)
         return diagonal, lower
 
+    def _log_diagonal(self, diagonal: th.Tensor) -> th.Tensor:
+        """
+        log diag L(x): exponentiated, the diagonal keeps P = L L^T positive definite; the ``tanh`` bound keeps ``exp``
+        finite.
+
+        :param diagonal: The L head's n pre-exp diagonal entries, shape (batch, n)
+        """
+        return self.max_log_diag * th.tanh(diagonal / self.max_log_diag)
+
     def _cholesky_from_entries(self, diagonal: th.Tensor, lower: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """
         :param diagonal: The L head's n pre-exp diagonal entries, shape (batch, n)
@@ -233,8 +247,7 @@ class NAFNetwork(BasePolicy):
         :return: L(x) of shape (batch, n, n) and log diag L(x) of shape (batch, n)
         """
         n = self.action_dim
-        # Exponentiated diagonal keeps P = L L^T positive definite; the tanh bound keeps exp() finite.
-        log_diag = self.max_log_diag * th.tanh(diagonal / self.max_log_diag)
+        log_diag = self._log_diagonal(diagonal)
         values = th.cat((th.exp(log_diag), lower), dim=1)
         flat = values.new_zeros(values.shape[0], n * n).index_copy(1, self.tril_flat_index, values)
         return flat.view(-1, n, n), log_diag
@@ -261,19 +274,23 @@ class NAFNetwork(BasePolicy):
         """
         Q(x, u) and its parts for scaled actions ``u`` (Gu et al., section 4, eq. 2-3).
 
-        The quadratic form is computed as A = -1/2 ||L^T (u - mu)||^2: one batched vector-matrix product, without
-        building P.
+        The quadratic form is computed as A = -1/2 ||L^T (u - mu)||^2, without building P, nor L itself: with
+        d = u - mu, (L^T d)_j = L_jj d_j + sum_{i > j} L_ij d_i, one product for the diagonal and one for the lower
+        entries, summed into their columns by one ``index_add_`` (in ``L``'s row order, the order of the matrix
+        product it replaces; three ops and their backward instead of six).
 
         :param obs: Observation
         :param actions: Actions in the scaled space [-1, 1], shape (batch, action_dim)
         :return: Q-values, values, advantages, log det P and mu(x)
         """
         values, mu_raw, diagonal, lower = self._heads(self._latent(obs))
-        chol, log_diag = self._cholesky_from_entries(diagonal, lower)
+        log_diag = self._log_diagonal(diagonal)
         mu = th.tanh(mu_raw)
-        # (u - mu)^T L is the row vector (L^T (u - mu))^T
-        projected = th.bmm((actions - mu).unsqueeze(1), chol).squeeze(1)
-        advantages = -0.5 * projected.square().sum(dim=1, keepdim=True)
+        deviation = actions - mu
+        projected = (th.exp(log_diag) * deviation).index_add_(
+            1, self.tril_cols, lower * deviation.index_select(1, self.tril_rows)
+        )
+        advantages = projected.square().sum(dim=1, keepdim=True).mul_(-0.5)
         return NAFOutput(values + advantages, values, advantages, 2.0 * log_diag.sum(dim=1), mu)
 
     def mu_and_cholesky(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
