@@ -138,6 +138,35 @@ def test_naf_trains_exactly_as_with_sb3s_buffer() -> None:
     assert all(th.equal(a, b) for a, b in zip(*weights, strict=True))
 
 
+def test_naf_trains_exactly_as_with_sb3s_buffer_with_many_updates_a_call() -> None:
+    # train() takes a call's minibatches from sample_batches: the same weights as from SB3's sample, call by call
+    kwargs = dict(learning_starts=100, batch_size=32, gradient_steps=5, policy_kwargs=dict(net_arch=[16]), seed=0)
+    weights = []
+    for buffer_class in (ReplayBuffer, None):
+        model = NAF("MlpPolicy", "Pendulum-v1", replay_buffer_class=buffer_class, **kwargs).learn(300)
+        weights.append([param.detach().clone() for param in model.policy.parameters()])
+    assert all(th.equal(a, b) for a, b in zip(*weights, strict=True))
+
+
+class CountingBuffer(GatherReplayBuffer):
+    """A subclass with its own ``sample``: train() must call it, not the batched path."""
+
+    calls = 0
+
+    def sample(self, batch_size, env=None):
+        CountingBuffer.calls += 1
+        return super().sample(batch_size, env)
+
+
+def test_naf_keeps_a_replaced_sample() -> None:
+    model = NAF("MlpPolicy", "Pendulum-v1", replay_buffer_class=CountingBuffer, learning_starts=50, gradient_steps=3)
+    model.learn(60)
+    assert CountingBuffer.calls == 3 * 10  # every update of the 10 training steps (after the 50 random ones)
+    model.replay_buffer.sample_batches = None  # type: ignore[assignment, union-attr]  # would fail if used
+    model.train(gradient_steps=2, batch_size=8)
+    assert CountingBuffer.calls == 3 * 10 + 2
+
+
 def transitions(buffer: ReplayBuffer) -> dict[str, np.ndarray]:
     """A non-memory-saving buffer's transitions, oldest first."""
     order = np.roll(np.arange(buffer.buffer_size), -buffer.pos) if buffer.full else np.arange(buffer.pos)
@@ -156,8 +185,15 @@ def test_append_transitions_puts_the_source_oldest_first_after_the_targets(n_add
     count = min(n_added, 40 // n_envs)
     assert target.pos == 7 + count and not target.full and target.size() == 7 + count
     for name, values in after.items():
-        assert np.array_equal(values[:7], before[name]), name
-        assert np.array_equal(values[7:], expected[name]), name
+        seams = slice(None) if name not in ("dones", "timeouts") else slice(None, -1)  # checked below
+        assert np.array_equal(values[:7][seams], before[name][seams]), name
+        assert np.array_equal(values[7:][seams], expected[name][seams]), name
+    # Where the two runs' transitions meet, an episode that had not ended is cut as by a time limit
+    for ours, theirs in ((after, before), (after, expected)):
+        row, old = (6, 6) if theirs is before else (-1, -1)
+        was_done = theirs["dones"][old] == 1
+        assert np.all(ours["dones"][row] == 1)
+        assert np.array_equal(ours["timeouts"][row], np.where(was_done, theirs["timeouts"][old], 1.0))
     # What the source added last is the target's newest transition
     assert np.array_equal(target.observations[target.pos - 1], source.observations[(source.pos - 1) % source.buffer_size])
 
@@ -198,5 +234,19 @@ def test_append_transitions_refuses_other_buffers() -> None:
         append_transitions(
             ReplayBuffer(90, OBS_SPACE, ACTION_SPACE, optimize_memory_usage=True, handle_timeout_termination=False), source
         )
-    with pytest.raises(TypeError, match=r"source must be an SB3 ReplayBuffer, got dict"):
+    with pytest.raises(TypeError, match=r"source must be an SB3 ReplayBuffer \(not a DictReplayBuffer\), got dict"):
         append_transitions(ReplayBuffer(90, OBS_SPACE, ACTION_SPACE), {})  # type: ignore[arg-type]
+    dict_space = spaces.Dict({"x": OBS_SPACE})
+    with pytest.raises(
+        TypeError, match=r"target must be an SB3 ReplayBuffer \(not a DictReplayBuffer\), got DictReplayBuffer"
+    ):
+        append_transitions(DictReplayBuffer(90, dict_space, ACTION_SPACE), source)
+
+
+def test_sample_batches_refuses_bad_counts_when_called() -> None:
+    _, gathered = filled_pair(1, False, 30)
+    with pytest.raises(ValueError, match=r"chunk must be an integer >= 1, got 0"):
+        gathered.sample_batches(4, 8, chunk=0)
+    with pytest.raises(TypeError, match=r"batch_size must be an integer >= 1, got float"):
+        gathered.sample_batches(4, 8.0)
+    assert list(gathered.sample_batches(0, 8)) == []

@@ -228,6 +228,9 @@ def test_init_buffer_bad_input_is_refused_before_training(tmp_path):
     with pytest.raises(ValueError, match=r"init_from 'walk', whose runs do not keep their replay buffer: set keep_buffer"):
         check_experiment(_with(experiment, "box", init_buffer=True), None, tmp_path)
     experiment = _with(experiment, "walk", keep_buffer=True)
+    small = {**TINY, "buffer_size": 400}
+    with pytest.raises(ValueError, match=r"buffer_size 400 is less than this arm's 200 steps plus the 300 transitions"):
+        check_experiment(_with(experiment, "box", init_buffer=True, overrides=small), None, tmp_path)
     scaled = {**TINY, "env_wrapper": [{"sb3_skilltree.wrappers.ScaleReward": {"scale": 0.1}}]}
     with pytest.raises(ValueError, match=r"init_buffer with init_from 'walk': its env_wrapper \[\] differs from this arm's"):
         check_experiment(_with(experiment, "box", init_buffer=True, overrides=scaled), None, tmp_path)

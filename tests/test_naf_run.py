@@ -403,12 +403,10 @@ def _record_bellman_targets(model: NAF) -> list[th.Tensor]:
 
 
 def _fix_minibatch(model: NAF, batch_size: int = 32) -> ReplayBufferSamples:
-    """Draw one minibatch and make the replay buffer hand out only it from now on (``sample``, and ``sample_batches``,
-    which ``train()`` uses with NAF's default buffer), so the next ``train()`` uses it."""
+    """Draw one minibatch and make ``model.replay_buffer.sample`` return it from now on, so the next ``train()`` uses it."""
     th.manual_seed(123)
     batch = model.replay_buffer.sample(batch_size)  # type: ignore[union-attr]
     model.replay_buffer.sample = lambda *args, **kwargs: batch  # type: ignore[method-assign, union-attr]
-    model.replay_buffer.sample_batches = lambda count, *args, **kwargs: iter([batch] * count)  # type: ignore[union-attr]
     return batch
 
 
@@ -430,7 +428,6 @@ def test_twin_networks_regress_on_the_smallest_target_value_and_all_follow_polya
         expected = batch.rewards + (1 - batch.dones) * model.gamma * th.minimum(first, second)
     model.train(gradient_steps=1, batch_size=32)
     model.replay_buffer.sample = sample  # type: ignore[method-assign]
-    del model.replay_buffer.sample_batches  # type: ignore[union-attr]
     assert len(targets) == 2  # one regression per network, on the same target
     assert th.allclose(targets[0], expected) and th.equal(targets[0], targets[1])
     assert not th.allclose(first, second)

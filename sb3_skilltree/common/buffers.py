@@ -7,9 +7,11 @@ from collections.abc import Iterator
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_skilltree.common.checks import check_int
 
 
 class GatherReplayBuffer(ReplayBuffer):
@@ -74,7 +76,13 @@ class GatherReplayBuffer(ReplayBuffer):
         :param batch_size: Transitions per minibatch
         :param env: ``VecNormalize`` to normalise with, as in ``sample``
         :param chunk: Most minibatches gathered together (bounds the memory: ``chunk * batch_size`` transitions)
+        :raises TypeError: a count, size or chunk that is not an integer
+        :raises ValueError: ``count`` < 0, ``batch_size`` or ``chunk`` < 1
         """
+        count, batch_size, chunk = check_int("count", count, 0), check_int("batch_size", batch_size), check_int("chunk", chunk)
+        return self._batches(count, batch_size, env, chunk)
+
+    def _batches(self, count: int, batch_size: int, env: VecNormalize | None, chunk: int) -> Iterator[ReplayBufferSamples]:
         for start in range(0, count, chunk):
             size = min(chunk, count - start)
             draws = []
@@ -119,14 +127,18 @@ def append_transitions(target: ReplayBuffer, source: ReplayBuffer) -> None:
     Add every transition of ``source``, oldest first, to ``target`` after the ones it holds: a fine-tuned model's
     buffer can start with the transitions of the run it starts from, and keep them while its own are added.
 
-    :param target: A buffer with room for all of ``source``'s transitions after its own (a fresh one, usually)
+    :param target: A buffer with room for all of ``source``'s transitions after its own (a fresh one, usually); where
+        the two sets meet, an episode that had not ended is marked as cut by a time limit (``dones`` and ``timeouts``,
+        with ``handle_timeout_termination``)
     :param source: A buffer of the same spaces, number of envs and layout (e.g. one loaded with ``load_from_pkl``)
     :raises TypeError: ``source`` or ``target`` is not an SB3 ``ReplayBuffer``
     :raises ValueError: their spaces, number of envs or memory layout differ, or ``target`` has no room for them
     """
     for name, buffer in (("target", target), ("source", source)):
-        if not isinstance(buffer, ReplayBuffer):
-            raise TypeError(f"append_transitions: {name} must be an SB3 ReplayBuffer, got {type(buffer).__name__}")
+        if not isinstance(buffer, ReplayBuffer) or isinstance(buffer, DictReplayBuffer):
+            raise TypeError(
+                f"append_transitions: {name} must be an SB3 ReplayBuffer (not a DictReplayBuffer), got {type(buffer).__name__}"
+            )
     for attribute in ("observation_space", "action_space", "n_envs", "optimize_memory_usage"):
         theirs, ours = getattr(source, attribute), getattr(target, attribute)
         if theirs != ours:
@@ -143,6 +155,12 @@ def append_transitions(target: ReplayBuffer, source: ReplayBuffer) -> None:
     order = np.roll(np.arange(source.buffer_size), -source.pos)[:count] if source.full else np.arange(count)
     for field in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
         getattr(target, field)[start : start + count] = getattr(source, field)[order]
+    # Where one run's transitions meet the next's, an episode that did not end is cut: marked as a time limit, so a
+    # 1-step target bootstraps as before and an n-step return does not run on into the other run's transitions
+    if target.handle_timeout_termination:
+        for seam in {start - 1, start + count - 1} - {-1}:
+            cut = target.dones[seam] == 0
+            target.dones[seam, cut], target.timeouts[seam, cut] = 1.0, 1.0
     target.pos = start + count
     target.full = target.pos == target.buffer_size
     if target.full:

@@ -127,6 +127,13 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
             f"{where}: init_buffer with init_from {base.name!r}, whose runs do not keep their replay buffer: set "
             f"keep_buffer=True on {base.name!r}"
         )
+    if arm.init_buffer:
+        capacity, inherited = _buffer_size(arm, experiment, n_actions), _kept_transitions(base, experiment, n_actions)
+        if capacity < arm.steps + inherited:
+            raise ValueError(
+                f"{where}: init_buffer with init_from {base.name!r}: buffer_size {capacity} is less than this arm's "
+                f"{arm.steps} steps plus the {inherited} transitions it starts with, so they would not stay; raise it"
+            )
     wrappers = [_wrappers(a, experiment, n_actions) for a in (base, arm)] if arm.init_buffer else []
     if wrappers and wrappers[0] != wrappers[1]:
         raise ValueError(
@@ -142,6 +149,19 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
                 f"{where}: init_from {base.name!r} seed {seed} finished without its {' and '.join(missing_files)} (not in "
                 f"{folder}), so this arm cannot start from it: delete {folder} to train it again"
             )
+
+
+def _buffer_size(arm: Arm, experiment: Experiment, n_actions: int) -> int:
+    """The arm's configured replay buffer size (SB3's default 1M when its zoo entry and overrides set none)."""
+    return int(arm_setup(arm, n_actions, experiment.hyperparams_dir)[2].get("buffer_size", 1_000_000))
+
+
+def _kept_transitions(arm: Arm, experiment: Experiment, n_actions: int) -> int:
+    """How many transitions an arm's finished run keeps: its steps and those it started with, up to its buffer's size."""
+    started = 0
+    if arm.init_buffer and arm.init_from is not None:
+        started = _kept_transitions(experiment.arm(arm.init_from), experiment, n_actions)
+    return min(_buffer_size(arm, experiment, n_actions), arm.steps + started)
 
 
 def _wrappers(arm: Arm, experiment: Experiment, n_actions: int) -> list[Any]:
@@ -173,11 +193,14 @@ def check_experiment(experiment: Experiment, seeds: Sequence[int] | None, runs_d
     :param experiment: the experiment (with the arms to run)
     :param seeds: the seeds to run (None: each arm's defaults)
     :param runs_dir: root of all runs
-    :raises TypeError: a seed, an evaluation count or a budget that is not an integer
+    :raises TypeError: a seed, an evaluation count or a budget that is not an integer, an ``init_buffer`` or
+        ``keep_buffer`` that is not a bool
     :raises ValueError: no seeds, a negative or repeated one, a count or budget < 1, repeated arms, an unregistered
         course, an unknown algorithm, bad env kwargs, a missing skill file, an ``init_from`` whose runs cannot start this
         arm's (another algorithm, course spaces or network, missing seeds or models, a cycle, a ``budget_of`` beside
-        it), or a finished or interrupted run with a different budget
+        it), an ``init_buffer`` without ``init_from``, from an arm that does not ``keep_buffer`` or whose run did not,
+        with other ``env_wrapper`` or too small a ``buffer_size``, or a finished or interrupted run with a different
+        budget
     :raises HyperparameterError: a bad zoo entry or override (naming the file, key and allowed keys)
     """
     _check_seeds(experiment, seeds)

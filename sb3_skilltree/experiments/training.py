@@ -122,8 +122,8 @@ class RunContext:
         self.setup, train_env = node_training(node, self.counter, skills)
         self.options = train_env if isinstance(train_env, OptionsWrapper) else None
         self.kwargs = self.setup.kwargs
-        # The buffer never holds more than the run's own transitions: a smaller allocation, same samples, and
-        # checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
+        # The buffer never holds more than the run's own transitions and those it starts with: a smaller allocation,
+        # same samples, and checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
         inherited = 0 if self.start_buffer is None else self.start_buffer.size()
         self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps + inherited)
         self.monitor_path = directory / "monitor.csv"
@@ -153,6 +153,7 @@ class RunContext:
             model.set_parameters(str(self.start_from), exact_match=True, device=model.device)
         if self.start_buffer is not None:
             append_transitions(model.replay_buffer, self.start_buffer)  # type: ignore[attr-defined]
+            self.start_buffer = None  # copied: not held for the rest of the run
         return model
 
     def evaluate(

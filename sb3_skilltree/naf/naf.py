@@ -336,11 +336,15 @@ class NAF(OffPolicyAlgorithm):
         losses: list[float] = []
         batch_stats: list[tuple[th.Tensor, ...]] = []
         # NAF's default buffer draws the call's minibatches as many ``sample`` calls would and gathers them together
-        batches = (
-            self.replay_buffer.sample_batches(gradient_steps, batch_size, env=self._vec_normalize_env)
-            if isinstance(self.replay_buffer, GatherReplayBuffer)
-            else None
+        # (unless its sampling was replaced, by a subclass or on the instance)
+        buffer = self.replay_buffer
+        batched = (
+            isinstance(buffer, GatherReplayBuffer)
+            and type(buffer).sample is ReplayBuffer.sample
+            and type(buffer)._get_samples is GatherReplayBuffer._get_samples
+            and "sample" not in vars(buffer)
         )
+        batches = buffer.sample_batches(gradient_steps, batch_size, env=self._vec_normalize_env) if batched else None  # type: ignore[union-attr]
         for step in range(gradient_steps):
             # Sample a random minibatch of N transitions from R (Algorithm 1)
             if batches is not None:
