@@ -68,12 +68,18 @@ def test_timeouts_are_not_terminations() -> None:
     assert 0 < expected.sum() < gathered.dones[rows, 0].sum()  # some dones were timeouts
 
 
-def test_samples_are_normalised_like_sb3s() -> None:
-    reference, gathered = filled_pair(2, False, 30)
+def normalizing_venv() -> VecNormalize:
+    """A VecNormalize with set, non-trivial statistics for OBS_SPACE's observations and the rewards."""
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")] * 2))
     venv.obs_rms.mean, venv.obs_rms.var = np.arange(5.0), np.arange(1.0, 6.0)
     venv.ret_rms.var = np.array(4.0)
     venv.observation_space = OBS_SPACE
+    return venv
+
+
+def test_samples_are_normalised_like_sb3s() -> None:
+    reference, gathered = filled_pair(2, False, 30)
+    venv = normalizing_venv()
     np.random.seed(1)
     expected = reference.sample(8, env=venv)
     np.random.seed(1)
@@ -102,10 +108,7 @@ def test_sample_batches_are_sb3s_minibatches_in_order(
 
 def test_sample_batches_normalise_as_sample_does() -> None:
     reference, gathered = filled_pair(2, False, 30)
-    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")] * 2))
-    venv.obs_rms.mean, venv.obs_rms.var = np.arange(5.0), np.arange(1.0, 6.0)
-    venv.ret_rms.var = np.array(4.0)
-    venv.observation_space = OBS_SPACE
+    venv = normalizing_venv()
     np.random.seed(2)
     expected = [reference.sample(8, env=venv) for _ in range(3)]
     np.random.seed(2)
