@@ -122,24 +122,24 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
     missing = sorted(set(arm_seeds(experiment, arm, seeds)) - set(arm_seeds(experiment, base, seeds)))
     if missing:
         raise ValueError(f"{where}: seeds {missing} have no run of init_from {base.name!r} to start from")
-    if arm.init_buffer and not base.keep_buffer:
-        raise ValueError(
-            f"{where}: init_buffer with init_from {base.name!r}, whose runs do not keep their replay buffer: set "
-            f"keep_buffer=True on {base.name!r}"
-        )
     if arm.init_buffer:
+        if not base.keep_buffer:
+            raise ValueError(
+                f"{where}: init_buffer with init_from {base.name!r}, whose runs do not keep their replay buffer: set "
+                f"keep_buffer=True on {base.name!r}"
+            )
         capacity, inherited = _buffer_size(arm, experiment, n_actions), _kept_transitions(base, experiment, n_actions)
         if capacity < arm.steps + inherited:
             raise ValueError(
                 f"{where}: init_buffer with init_from {base.name!r}: buffer_size {capacity} is less than this arm's "
                 f"{arm.steps} steps plus the {inherited} transitions it starts with, so they would not stay; raise it"
             )
-    wrappers = [_wrappers(a, experiment, n_actions) for a in (base, arm)] if arm.init_buffer else []
-    if wrappers and wrappers[0] != wrappers[1]:
-        raise ValueError(
-            f"{where}: init_buffer with init_from {base.name!r}: its env_wrapper {wrappers[0]} differs from this arm's "
-            f"{wrappers[1]}, so the rewards and observations in its buffer would not be this arm's"
-        )
+        wrappers = [_wrappers(a, experiment, n_actions) for a in (base, arm)]
+        if wrappers[0] != wrappers[1]:
+            raise ValueError(
+                f"{where}: init_buffer with init_from {base.name!r}: its env_wrapper {wrappers[0]} differs from this "
+                f"arm's {wrappers[1]}, so the rewards and observations in its buffer would not be this arm's"
+            )
     kept = ("model.zip", *([REPLAY_BUFFER] if arm.init_buffer else []))
     for seed in arm_seeds(experiment, arm, seeds):
         folder = run_dir(runs_dir, experiment, base, seed)
