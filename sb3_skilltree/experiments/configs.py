@@ -146,11 +146,31 @@ def _box() -> Experiment:
         replace(jumper, name=f"{jumper.name}_buf", label=f"{jumper.label}, walker's buffer kept", group=None, init_buffer=True)
         for jumper in (jumpers[0], hidden_jumper)
     )
+    # Wider exploration: NAF-P's N(mu, c P^-1) (wide where P is near singular), and normal noise of std 0.3 or 0.5 for
+    # both algorithms instead of the recipe's 0.1; each fine-tunes its walker with the walker's buffer kept
+    explored = (
+        replace(
+            kept[1],
+            name="naf_box_hbn_buf_p",
+            label=f"{kept[1].label}, NAF-P exploration",
+            overrides={**kept[1].overrides, "noise_type": None, "exploration_noise": "P"},
+        ),
+        *(
+            replace(
+                jumper,
+                name=f"{jumper.name}_n{round(10 * std)}",
+                label=f"{jumper.label}, noise std {std}",
+                overrides={**jumper.overrides, "noise_std": std},
+            )
+            for std in (0.3, 0.5)
+            for jumper in kept
+        ),
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept),
+        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )
