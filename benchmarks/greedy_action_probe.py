@@ -26,10 +26,11 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_skilltree.experiments.configs import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 
 COURSE = "SkillTree/CheetahBox-v0"
-COURSE_KWARGS: dict[str, Any] = {"box_height": None, "terminate_when_flipped": True, "flip_penalty": 20.0}
+COURSE_KWARGS: dict[str, Any] = {"box_height": None, **TRAIN_KWARGS}
 ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"NAF": NAF, "DDPG": DDPG}
 #: What is done to the greedy action (in the scaled space [-1, 1]) before it is stepped
 TRANSFORMS: dict[str, Callable[[np.ndarray], np.ndarray]] = {

@@ -25,10 +25,10 @@ from typing import Any
 import gymnasium as gym
 import torch as th
 
+from sb3_skilltree.experiments.configs import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 from sb3_skilltree.wrappers import ScaleReward
 
-COURSE_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
 DRAWN_BOXES: dict[str, Any] = {"box_height": None}
 #: Episode seeds of the evaluation (far from the training env's)
 EVAL_SEED = 100
@@ -39,7 +39,7 @@ def course_kwargs(course: str) -> dict[str, Any]:
     :param course: A registered course ID
     :return: Its kwargs here: the training kwargs, and drawn heights on the box course
     """
-    return {**(DRAWN_BOXES if course == "SkillTree/CheetahBox-v0" else {}), **COURSE_KWARGS}
+    return {**(DRAWN_BOXES if course == "SkillTree/CheetahBox-v0" else {}), **TRAIN_KWARGS}
 
 
 def freeze_batch_norm(model: NAF) -> None:

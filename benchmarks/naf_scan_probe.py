@@ -28,10 +28,11 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_skilltree.experiments.configs import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 
 COURSE = "SkillTree/CheetahBox-v0"
-COURSE_KWARGS: dict[str, Any] = {"box_height": None, "terminate_when_flipped": True, "flip_penalty": 20.0}
+COURSE_KWARGS: dict[str, Any] = {"box_height": None, **TRAIN_KWARGS}
 #: HalfCheetah-v5's observation size: the terrain scan follows it
 SCAN_START = 17
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"NAF": NAF, "DDPG": DDPG}

@@ -28,9 +28,9 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_skilltree.experiments.configs import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 
-COURSE_KWARGS: dict[str, Any] = {"terminate_when_flipped": True, "flip_penalty": 20.0}
 DRAWN_BOXES: dict[str, Any] = {"box_height": None}
 ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"NAF": NAF, "DDPG": DDPG}
 WINDOWS = ((0, 50), (50, 150), (150, 300), (300, 1000))
@@ -111,7 +111,7 @@ def main() -> None:
         parser.error("--episodes and --max-steps must be >= 1, --reward-scale > 0")
     th.set_num_threads(1)
     model = ALGORITHMS[args.algo].load(args.model, device="cpu")
-    kwargs = {**(DRAWN_BOXES if args.course == "SkillTree/CheetahBox-v0" else {}), **COURSE_KWARGS}
+    kwargs = {**(DRAWN_BOXES if args.course == "SkillTree/CheetahBox-v0" else {}), **TRAIN_KWARGS}
     env = gym.make(args.course, **kwargs)
     rows = value_trace(model, env, args.episodes, args.seed, args.reward_scale, args.max_steps)
     env.close()
