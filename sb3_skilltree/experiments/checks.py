@@ -17,7 +17,7 @@ from sb3_skilltree.common.checks import check_int
 from sb3_skilltree.common.paths import PRETRAINED
 from sb3_skilltree.experiments.arms import Arm, Experiment, arm_nodes
 from sb3_skilltree.experiments.runner import RESULT, arm_seeds, run_dir
-from sb3_skilltree.experiments.training import arm_setup
+from sb3_skilltree.experiments.training import arm_setup, configured_buffer_size, run_buffer_size
 from sb3_skilltree.tree.build import node_setup
 
 #: Arm fields that only shape training: a ``shipped`` arm (evaluated as it is) must leave them empty.
@@ -153,7 +153,7 @@ def _check_init_from(experiment: Experiment, arm: Arm, seeds: Sequence[int] | No
 
 def _buffer_size(arm: Arm, experiment: Experiment, n_actions: int) -> int:
     """The arm's configured replay buffer size (SB3's default 1M when its zoo entry and overrides set none)."""
-    return int(arm_setup(arm, n_actions, experiment.hyperparams_dir)[2].get("buffer_size", 1_000_000))
+    return configured_buffer_size(arm_setup(arm, n_actions, experiment.hyperparams_dir)[2])
 
 
 def _kept_transitions(arm: Arm, experiment: Experiment, n_actions: int) -> int:
@@ -161,7 +161,7 @@ def _kept_transitions(arm: Arm, experiment: Experiment, n_actions: int) -> int:
     started = 0
     if arm.init_buffer and arm.init_from is not None:
         started = _kept_transitions(experiment.arm(arm.init_from), experiment, n_actions)
-    return min(_buffer_size(arm, experiment, n_actions), arm.steps + started)
+    return run_buffer_size(arm_setup(arm, n_actions, experiment.hyperparams_dir)[2], arm.steps, started)
 
 
 def _wrappers(arm: Arm, experiment: Experiment, n_actions: int) -> list[Any]:

@@ -39,6 +39,29 @@ EVAL_FIELDS = (
     "section_reward_per_step",
     "length",
 )
+#: The replay buffer size of a run whose zoo entry and overrides set none (SB3's ``OffPolicyAlgorithm`` default)
+DEFAULT_BUFFER_SIZE = 1_000_000
+
+
+def configured_buffer_size(kwargs: dict[str, Any]) -> int:
+    """
+    :param kwargs: a run's algorithm kwargs
+    :return: their ``buffer_size``, or SB3's default when they set none
+    """
+    return int(kwargs.get("buffer_size", DEFAULT_BUFFER_SIZE))
+
+
+def run_buffer_size(kwargs: dict[str, Any], steps: int, inherited: int = 0) -> int:
+    """The replay buffer a run allocates: the configured size, but never more than its own transitions and those it
+    starts with (a smaller allocation, the same samples, and checkpoints of MBs instead of the ~450 MB a default
+    1M-transition cheetah buffer pickles to).
+
+    :param kwargs: the run's algorithm kwargs (``buffer_size`` if set)
+    :param steps: the run's budget in steps
+    :param inherited: transitions it starts with (an ``init_buffer`` fine-tune)
+    :return: the size, which is also how many transitions the finished run keeps
+    """
+    return min(configured_buffer_size(kwargs), steps + inherited)
 
 
 def arm_setup(
@@ -122,10 +145,8 @@ class RunContext:
         self.setup, train_env = node_training(node, self.counter, skills)
         self.options = train_env if isinstance(train_env, OptionsWrapper) else None
         self.kwargs = self.setup.kwargs
-        # The buffer never holds more than the run's own transitions and those it starts with: a smaller allocation,
-        # same samples, and checkpoints of MBs instead of the ~450 MB a default 1M-transition cheetah buffer pickles to.
         inherited = 0 if self.start_buffer is None else self.start_buffer.size()
-        self.kwargs["buffer_size"] = min(int(self.kwargs.get("buffer_size", 1_000_000)), arm.steps + inherited)
+        self.kwargs["buffer_size"] = run_buffer_size(self.kwargs, arm.steps, inherited)
         self.monitor_path = directory / "monitor.csv"
         if resume_state is not None:
             # Episodes logged after the checkpoint happen again after the resume: drop them.
