@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from sb3_skilltree.common import paths
+from sb3_skilltree.experiments import get_experiment
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.tree.build import node_setup
 from sb3_skilltree.tree.spec import TreeSpecError, load_tree_spec
@@ -275,7 +276,13 @@ def test_shipped_specs_are_valid():
     tree = load_tree_spec(ROOT / "trees" / "steps_v1_tree.yml")
     seeds = {seed: load_tree_spec(ROOT / "trees" / f"steps_v1_s{seed}.yml") for seed in (1, 2)}
     v1_files = {"walk_v1", "jump_v1", "tree_v1"} | {f"{role}_v1_s{seed}" for role in ("walk", "jump") for seed in seeds}
-    assert set(chain.nodes) | v1_files == shipped and "tree_v1" in tree.nodes  # a node per file
+    flat_v1 = "flat_ddpg_v1"  # exported from the steps_v1 experiment's ddpg_equal run, not made by a spec
+    assert set(chain.nodes) | v1_files | {flat_v1} == shipped and "tree_v1" in tree.nodes  # a node per file
+    experiment = get_experiment("steps_v1")
+    recorded = read_skill_metadata(paths.pretrained_skill(flat_v1))["skill"]["metadata"]
+    arm = experiment.arm("ddpg_equal")
+    assert (recorded["course"], recorded["env_kwargs"], recorded["steps"]) == (arm.course, arm.env_kwargs, arm.steps)
+    assert recorded["training_command"] == "python -m sb3_skilltree.experiments steps_v1 --arms ddpg_equal --seeds 0"
     for name in ("walk_v1", "jump_v1"):  # made by train-tree from trees/steps_v1.yml: its spec hash is the node's
         assert read_skill_metadata(paths.pretrained_skill(name))["skill"]["metadata"]["spec_hash"] == v1.node_hash(name)
         # the seed-1 and seed-2 files: the same nodes of trees/steps_v1_s<seed>.yml, renamed with the suffix
