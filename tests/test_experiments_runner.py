@@ -163,6 +163,20 @@ def test_a_tree_arm_with_terminations_and_extras_counts_its_choices(tmp_path):
     assert "Where the trees run their last skill" in text and (tmp_path / "tiny" / "choices.png").stat().st_size > 1000
 
 
+def test_a_tree_arm_runs_its_skills_with_their_skill_kwargs(tmp_path):
+    from sb3_skilltree.experiments.training import RunContext
+    from sb3_skilltree.options.terminations import ObstacleWithin, PastObstacle
+
+    tree = get_experiment("steps_v1").arm("tree")
+    capped = replace(tree, skill_kwargs={**tree.skill_kwargs, "jump_v1": {**tree.skill_kwargs["jump_v1"], "max_steps": 30}})
+    for arm, jump_steps in ((tree, 200), (capped, 30)):
+        context = RunContext(arm, 0, tmp_path, None)
+        walk, jump = context.options.skills  # the shipped files store max_steps 10 and no termination
+        assert (walk.max_steps, jump.max_steps) == (200, jump_steps)
+        assert walk.termination == ObstacleWithin(distance=3.5, min_height=0.4)
+        assert jump.termination == PastObstacle(distance=1.5, min_height=0.4)
+
+
 def test_parallel_workers(tmp_path):
     experiment = tiny_experiment(seeds=(0, 1), arms=tiny_experiment().arms[1:])
     results = run_experiment(experiment, runs_dir=tmp_path, workers=2, progress_bar=False, log=lambda _: None)

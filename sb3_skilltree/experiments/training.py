@@ -22,8 +22,8 @@ from sb3_skilltree.common.buffers import append_transitions
 from sb3_skilltree.evaluation import EpisodeStats, Observe, evaluate, mean_figures
 from sb3_skilltree.experiments.choices import ChoiceMap
 from sb3_skilltree.experiments.arms import Arm, arm_nodes
-from sb3_skilltree.options import OptionsWrapper, Skill, load_skill
-from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training
+from sb3_skilltree.options import OptionsWrapper, Skill
+from sb3_skilltree.tree.build import LowLevelStepCounter, load_pretrained, node_setup, node_training
 
 EVAL_SEED = 10_000
 EVAL_FIELDS = (
@@ -141,7 +141,7 @@ class RunContext:
         self.eval_env = gym.make(arm.course, **arm.eval_kwargs)
         self.section = course_section(self.eval_env)
         node, children = arm_nodes(arm, seed, hyperparams_dir)
-        skills = [load_skill(child.pretrained) for child in children]  # type: ignore[arg-type]
+        skills = [load_pretrained(child) for child in children]  # with the arm's skill_kwargs (termination, max_steps)
         self.setup, train_env = node_training(node, self.counter, skills)
         self.options = train_env if isinstance(train_env, OptionsWrapper) else None
         self.kwargs = self.setup.kwargs

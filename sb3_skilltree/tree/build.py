@@ -17,7 +17,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_skilltree.common.algorithms import algorithm_class
 from sb3_skilltree.hyperparams import HyperparameterError, Wrappers, entry_kwargs, wrap_env, zoo_entry
-from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer
+from sb3_skilltree.options import OptionsWrapper, Skill, SMDPReplayBuffer, load_skill, make_termination
 from sb3_skilltree.tree.nodes import NodeSpec
 
 
@@ -108,6 +108,22 @@ def smdp_options(
         "replay_buffer_class": SMDPReplayBuffer,
         "replay_buffer_kwargs": {"gamma": gamma},
     }
+
+
+def load_pretrained(node: NodeSpec) -> Skill:
+    """A pretrained node's skill as the node runs it: the file's networks with the node's ``max_steps`` (the file's
+    when the spec leaves it out) and its termination condition, when it sets one, over the one the file stores.
+
+    :param node: a pretrained node
+    :raises ValueError: the node trains (it has no skill file)
+    """
+    if node.pretrained is None:
+        raise ValueError(f"node {node.name!r} is not pretrained: it has no skill file to load")
+    skill = load_skill(node.pretrained)
+    skill.max_steps = node.max_steps
+    if node.termination is not None:
+        skill.termination = make_termination(node.termination)
+    return skill
 
 
 def node_training(node: NodeSpec, env: gym.Env, children: Sequence[Skill]) -> tuple[ModelSetup, gym.Env]:

@@ -26,8 +26,9 @@ from typing import Any
 from sb3_skilltree.callbacks import check_tensorboard_log, record_evaluation
 from sb3_skilltree.checkpoint import TrainingInterrupted, read_checkpoint
 from sb3_skilltree.common.checks import check_int
-from sb3_skilltree.options import Skill, load_skill, make_termination, save_skill
+from sb3_skilltree.options import Skill, load_skill, save_skill
 from sb3_skilltree.options.training_chain import TRAINING_CHAIN, merge_chains, training_chain
+from sb3_skilltree.tree.build import load_pretrained
 from sb3_skilltree.tree.train_node import evaluate_skill, train_node
 from sb3_skilltree.tree.spec import NodeSpec, TreeSpec, dependencies
 
@@ -186,11 +187,7 @@ class _TreeRun:
         """Load, reuse or train one node."""
         if node.is_pretrained:
             self.log(f"[{node.name}] pretrained skill {node.pretrained}")
-            skill = load_skill(node.pretrained)  # type: ignore[arg-type]
-            skill.max_steps = node.max_steps  # the spec's (the file's when the spec leaves it out)
-            if node.termination is not None:  # the spec's condition, over the one the file stores
-                skill.termination = make_termination(node.termination)
-            self.skills[node.name] = skill
+            self.skills[node.name] = load_pretrained(node)
         elif self.reusable(node):
             path = self.files(node)[1]
             self.log(f"[{node.name}] reusing {path.name} (spec hash matches)")
