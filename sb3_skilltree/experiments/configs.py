@@ -166,11 +166,16 @@ def _box() -> Experiment:
             for jumper in kept
         ),
     )
+    # Twice the fine-tuning budget, each algorithm at its best noise (NAF std 0.5, DDPG the recipe's 0.1)
+    doubled = tuple(
+        replace(jumper, name=f"{jumper.name}_60k", label=f"{jumper.label}, 60k steps", steps=60_000)
+        for jumper in (kept[0], *(arm for arm in explored if arm.name == f"{kept[1].name}_n5"))
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored),
+        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored, *doubled),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )
