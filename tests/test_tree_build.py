@@ -9,7 +9,7 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_skilltree import NAF, OptionsWrapper, SMDPReplayBuffer, load_skill
 from sb3_skilltree.common.paths import hyperparams_file, pretrained_skill
 from sb3_skilltree.hyperparams import HyperparameterError
-from sb3_skilltree.tree.build import LowLevelStepCounter, node_setup, node_training, smdp_options
+from sb3_skilltree.tree.build import LowLevelStepCounter, load_pretrained, node_setup, node_training, smdp_options
 from sb3_skilltree.tree.spec import NodeSpec
 from sb3_skilltree.wrappers import ScaleReward
 
@@ -98,3 +98,24 @@ def test_node_training_leaf_trains_on_its_env_and_a_meta_on_options():
     assert isinstance(options, OptionsWrapper) and options.option_steps == 4 and options.skill_names == ["walk"]
     assert setup.algorithm is DQN and setup.kwargs["replay_buffer_class"] is SMDPReplayBuffer
     assert setup.kwargs["replay_buffer_kwargs"] == {"gamma": setup.kwargs["gamma"]}
+
+
+def test_load_pretrained_applies_the_node_over_the_file():
+    from sb3_skilltree.options.terminations import PastObstacle
+
+    path = str(pretrained_skill("jump_v1"))
+    assert load_skill(path).max_steps == 10 and load_skill(path).termination is None  # the file's
+    node = NodeSpec(
+        "jump",
+        "ddpg",
+        "SkillTree/CheetahSteps-v1",
+        0,
+        pretrained=path,
+        max_steps=200,
+        termination={"name": "past_obstacle", "distance": 1.5, "min_height": 0.4},
+    )
+    skill = load_pretrained(node)
+    assert skill.max_steps == 200 and skill.termination == PastObstacle(distance=1.5, min_height=0.4)
+    assert load_pretrained(NodeSpec("plain", "ddpg", "SkillTree/CheetahSteps-v1", 0, pretrained=path)).termination is None
+    with pytest.raises(ValueError, match="node 'walk' is not pretrained"):
+        load_pretrained(NodeSpec("walk", "ddpg", "SkillTree/CheetahWalk-v0", 100))

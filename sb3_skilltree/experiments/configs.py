@@ -167,9 +167,10 @@ def _box() -> Experiment:
         ),
     )
     # Twice the fine-tuning budget, each algorithm at its best noise (NAF std 0.5, DDPG the recipe's 0.1)
+    naf_n5 = next(arm for arm in explored if arm.name == f"{kept[1].name}_n5")
     doubled = tuple(
         replace(jumper, name=f"{jumper.name}_60k", label=f"{jumper.label}, 60k steps", steps=60_000)
-        for jumper in (kept[0], *(arm for arm in explored if arm.name == f"{kept[1].name}_n5"))
+        for jumper in (kept[0], naf_n5)
     )
     return Experiment(
         name="box",
