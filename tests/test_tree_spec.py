@@ -147,13 +147,13 @@ def test_two_level_tree_and_hashes(tmp_path):
             "root: x\nnodes:"
             + LEAVES
             + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: jump}\n",
-            "init_from 'jump' must be a ddpg leaf of this spec",
+            "init_from 'jump' must be a trained ddpg leaf",
         ),
         (
             "root: x\nnodes:"
             + LEAVES
             + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: nope}\n",
-            "init_from 'nope' must be a ddpg leaf of this spec",
+            "init_from 'nope' must be a trained ddpg leaf",
         ),
         (
             "root: x\nnodes:" + LEAVES + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: x}\n",
@@ -163,45 +163,7 @@ def test_two_level_tree_and_hashes(tmp_path):
             "root: x\nnodes:"
             + LEAVES
             + "  w: {pretrained: walk}\n  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: w}\n",
-            "init_from 'w' is a pretrained skill, whose file keeps the actor and no critic: set critic_warmup",
-        ),
-        (
-            "root: x\nnodes:"
-            + LEAVES
-            + "  w: {pretrained: walk}\n  x: {algorithm: td3, course: SkillTree/CheetahBox-v0, steps: 5, init_from: w,\n"
-            "     critic_warmup: 2}\n",
-            "init_from 'w' must be a td3 leaf of this spec",
-        ),
-        (
-            "root: x\nnodes:"
-            + LEAVES
-            + "  x: {algorithm: naf, course: SkillTree/CheetahBox-v0, steps: 5, critic_warmup: 2}\n",
-            "critic_warmup needs an actor-critic leaf",
-        ),
-        (
-            "root: x\nnodes:"
-            + LEAVES
-            + "  w: {pretrained: walk}\n  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, init_from: w,\n"
-            "     critic_warmup: 5}\n",
-            "critic_warmup 5 leaves none of the 5 steps to the actor",
-        ),
-        (
-            "root: x\nnodes:"
-            + LEAVES
-            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, critic_warmup: -1}\n",
-            "critic_warmup must be",
-        ),
-        (
-            "root: x\nnodes:"
-            + LEAVES
-            + "  x: {algorithm: ddpg, course: SkillTree/CheetahBox-v0, steps: 5, critic_warmup: 1.5}\n",
-            "critic_warmup must be",
-        ),
-        (
-            "root: a\nnodes:"
-            + LEAVES
-            + "  a: {algorithm: dqn, children: [walk], course: SkillTree/CheetahSteps-v0, steps: 5, critic_warmup: 2}\n",
-            "unknown key 'critic_warmup' for a meta node",
+            "init_from 'w' must be a trained ddpg leaf",
         ),
         ("root: w\nnodes:" + LEAVES + "  w: {pretrained: nope}\n", "no shipped skill 'nope'"),
         ("root: w\nnodes:" + LEAVES + "  w: {pretrained: walk, steps: 3}\n", "unknown key 'steps' for a pretrained node"),

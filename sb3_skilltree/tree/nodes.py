@@ -13,19 +13,6 @@ class TreeSpecError(ValueError):
     """A tree spec is invalid (the message names the file, the node and the problem)."""
 
 
-#: Node fields that are not hashed while they hold their defaults (older specs did not have them).
-OPTIONAL_KEYS = (
-    "overrides",
-    "init_from",
-    "critic_warmup",
-    "pretrained",
-    "start_from",
-    "run_up",
-    "termination",
-    "observation_extras",
-)
-
-
 @dataclass(frozen=True)
 class NodeSpec:
     """One node of a skill tree.
@@ -38,10 +25,7 @@ class NodeSpec:
     :param env_kwargs: kwargs for ``gymnasium.make(course, ...)``
     :param hyperparams: rl-zoo3 YAML file (an absolute path after loading), or ``None`` for the algorithm defaults
     :param overrides: constructor kwargs that replace the hyperparameter file's
-    :param init_from: the leaf whose trained model this leaf fine-tunes, or a pretrained node whose actor it starts
-        from (``None``: trained from scratch)
-    :param critic_warmup: env steps at the start of training with the actor frozen, only the critic learning (a leaf
-        fine-tuned from a pretrained skill, whose file has no critic; 0: none)
+    :param init_from: the leaf whose trained model this leaf fine-tunes (``None``: trained from scratch)
     :param pretrained: a shipped skill file this node loads instead of training (an absolute path)
     :param start_from: the node whose skill runs up to the obstacle before this leaf takes over (``None``: no run-up)
     :param run_up: the run-up's :class:`~sb3_skilltree.options.run_up.RunUpConfig`, as a dict
@@ -63,7 +47,6 @@ class NodeSpec:
     hyperparams: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     init_from: str | None = None
-    critic_warmup: int = 0
     pretrained: str | None = None
     start_from: str | None = None
     run_up: dict[str, Any] = field(default_factory=dict)
@@ -126,13 +109,13 @@ class TreeSpec:
         """sha256 of the node's spec, its hyperparameter (or skill) file's content and its dependencies' hashes.
 
         A node whose hash matches an earlier run is reused instead of retrained. Keys left at their defaults that
-        older specs did not have (``overrides``, ``init_from``, ``critic_warmup``, ``pretrained``, ``termination``,
-        ...) are not hashed, so their nodes keep their hashes.
+        older specs did not have (``overrides``, ``init_from``, ``pretrained``, ``termination``, ...) are not hashed,
+        so their nodes keep their hashes.
         """
         node = self.nodes[name]
         content = asdict(node)
         content.pop("name")
-        for key in OPTIONAL_KEYS:
+        for key in ("overrides", "init_from", "pretrained", "start_from", "run_up", "termination", "observation_extras"):
             if not content[key]:
                 content.pop(key)
         for key in ("hyperparams", "pretrained"):

@@ -21,9 +21,7 @@ Keys of a trained node:
   used, else its ``default``; ``overrides``: constructor kwargs (or ``noise_type``/``noise_std``/``env_wrapper``)
   replacing the entry's;
 - ``steps``, ``seed``: the training budget (env steps; meta-steps for a meta-controller) and seed;
-- ``init_from``: another leaf of the same algorithm whose trained weights (and optimiser state) this leaf starts from,
-  or a ``pretrained`` DDPG/TD3/SAC node whose actor it starts from with a fresh critic; ``critic_warmup``: env steps
-  at the start with that actor frozen while the critic learns (required then: :mod:`~sb3_skilltree.tree.fine_tune`);
+- ``init_from``: another leaf of the same algorithm whose trained weights (and optimiser state) this leaf starts from;
 - ``start_from``: ``{skill: walk, distance: [0.5, 2.5], min_height: 0.45, hand_back_past: 2.0, max_steps: 100}``: every
   training episode of this leaf starts where a hand-over would, after the node ``skill`` ran up to the next obstacle at
   least ``min_height`` tall (:class:`~sb3_skilltree.options.run_up.RunUp`);
@@ -66,7 +64,6 @@ from sb3_skilltree.options.skill_io import space_from_json
 from sb3_skilltree.options.observations import check_extras
 from sb3_skilltree.options.terminations import make_termination
 from sb3_skilltree.tree.build import node_setup
-from sb3_skilltree.tree.fine_tune import check_critic_warmup, check_init_from
 from sb3_skilltree.tree.nodes import NodeSpec, TreeSpec, TreeSpecError, dependencies
 
 __all__ = [
@@ -86,7 +83,7 @@ META_ALGORITHMS = ("dqn",)
 TOP_KEYS = frozenset({"name", "root", "roots", "nodes", "description"})
 COMMON_KEYS = frozenset({"max_steps", "description", "termination"})
 TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams", "overrides", "steps", "seed"}
-LEAF_KEYS = TRAINED_KEYS | {"init_from", "critic_warmup", "start_from"}
+LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
 META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill", "observation_extras"}
 PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
 #: rl-zoo3 keys an override may set besides constructor arguments (the noise keys build ``action_noise``;
@@ -219,8 +216,6 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
     if init_from is not None and not isinstance(init_from, str):
         raise TreeSpecError(f"{where}: init_from must name a leaf node, got {init_from!r}")
     start_from, run_up = _start_from(where, raw.get("start_from"))
-    steps = _int(where, "steps", raw["steps"], 1)
-    critic_warmup = check_critic_warmup(where, raw, steps)
     include_last_skill = raw.get("include_last_skill", False)
     if not isinstance(include_last_skill, bool):
         raise TreeSpecError(f"{where}: include_last_skill must be true or false, got {include_last_skill!r}")
@@ -232,13 +227,12 @@ def parse_node(name: str, raw: Any, base_dir: Path, where: str) -> NodeSpec:
         name=name,
         algorithm=raw["algorithm"],
         course=raw["course"],
-        steps=steps,
+        steps=_int(where, "steps", raw["steps"], 1),
         seed=_int(where, "seed", raw.get("seed", 0), 0),
         env_kwargs=dict(env_kwargs),
         hyperparams=hyperparams,
         overrides=_check_overrides(where, raw["algorithm"], raw.get("overrides") or {}),
         init_from=init_from,
-        critic_warmup=critic_warmup,
         start_from=start_from,
         run_up=run_up,
         max_steps=_int(where, "max_steps", raw.get("max_steps", 10), 1),
@@ -263,7 +257,12 @@ def _check_graph(path: Path, roots: tuple[str, ...], nodes: dict[str, NodeSpec])
                 f"{path}: node {node.name!r}: start_from skill {node.start_from!r} is not a node; nodes: {sorted(nodes)}"
             )
         if node.init_from is not None:
-            check_init_from(path, node, nodes.get(node.init_from))
+            source = nodes.get(node.init_from)
+            if source is None or not source.is_leaf or source.is_pretrained or source.algorithm != node.algorithm:
+                raise TreeSpecError(
+                    f"{path}: node {node.name!r}: init_from {node.init_from!r} must be a trained {node.algorithm} leaf "
+                    f"of this spec (a pretrained skill file keeps only the network that acts, not the model)"
+                )
     state: dict[str, str] = {}
 
     def visit(name: str, trail: list[str]) -> None:

@@ -116,7 +116,7 @@ class _TreeRun:
         resume = f", resuming from step {checkpoint['num_timesteps']}" if checkpoint else ""
         what = f"{node.algorithm} {kind} on {node.course} for {node.steps} steps (seed {node.seed}){tuned}{resume}"
         self.log(f"[{node.name}] training {what}")
-        init_from = self.model_source(node)
+        init_from = self.files(self.tree.nodes[node.init_from])[2] if node.init_from else None
         run_up_skill = self.skills[node.start_from] if node.start_from else None
         start = time.time()
         try:
@@ -177,13 +177,6 @@ class _TreeRun:
         _write_manifest(self.out, self.manifest)
         _remove_checkpoint(checkpoint_dir)
         self.log(f"[{node.name}] done in {wall:.0f} s -> {path.name}")
-
-    def model_source(self, node: NodeSpec) -> Path | None:
-        """What a leaf starts from: its ``init_from`` leaf's model, or a pretrained one's skill file (None: nothing)."""
-        if node.init_from is None:
-            return None
-        source = self.tree.nodes[node.init_from]
-        return Path(source.pretrained) if source.pretrained is not None else self.files(source)[2]
 
     def chain(self, node: NodeSpec, low_level_steps: int) -> dict[str, int]:
         """The node's training chain: its own steps and its dependencies' chains (they are loaded or trained)."""

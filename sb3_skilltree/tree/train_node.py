@@ -13,7 +13,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_skilltree.callbacks import CourseMetricsCallback
@@ -22,7 +21,6 @@ from sb3_skilltree.evaluation import evaluate, mean_figures
 from sb3_skilltree.options import Skill
 from sb3_skilltree.options.run_up import RunUp, RunUpConfig
 from sb3_skilltree.tree.build import LowLevelStepCounter, node_training
-from sb3_skilltree.tree.fine_tune import CriticWarmup, init_actor_from_skill
 from sb3_skilltree.tree.spec import NodeSpec
 
 #: First seed of the evaluation episodes stored in a skill file (seeds the training never used).
@@ -43,13 +41,6 @@ class TrainedNode:
     low_level_steps: int
 
 
-def _callbacks(node: NodeSpec) -> BaseCallback:
-    """The course metrics, and the critic's warm-up when the node has one."""
-    if not node.critic_warmup:
-        return CourseMetricsCallback()
-    return CallbackList([CourseMetricsCallback(), CriticWarmup(node.critic_warmup)])
-
-
 def _learn(
     make_model: Callable[[], BaseAlgorithm],
     node: NodeSpec,
@@ -61,7 +52,7 @@ def _learn(
     """Train ``node.steps`` steps, through :func:`learn_resumable` if there is a checkpoint folder."""
     if checkpoint_dir is None:
         model = make_model()
-        return model.learn(node.steps, callback=_callbacks(node), progress_bar=progress_bar, tb_log_name=node.name)
+        return model.learn(node.steps, callback=CourseMetricsCallback(), progress_bar=progress_bar, tb_log_name=node.name)
     clock = {"before": 0.0, "start": time.time()}
 
     def extra_state() -> dict[str, Any]:
@@ -76,7 +67,7 @@ def _learn(
         node.steps,
         checkpoint_dir,
         checkpoint_freq=checkpoint_freq,
-        callback=_callbacks(node),
+        callback=CourseMetricsCallback(),
         progress_bar=progress_bar,
         extra_state=extra_state,
         restore_extra_state=restore,
@@ -103,8 +94,7 @@ def train_node(
         saves the low-level step count too); ``None``: plain ``learn()``
     :param checkpoint_freq: training steps between checkpoints (meta-steps for a meta-controller)
     :param init_from: an SB3 ``.zip`` of the same algorithm whose parameters (networks and optimisers) a leaf starts
-        from (``node.init_from``'s model), or a ``.skill.pt`` whose actor it starts from
-        (:func:`~sb3_skilltree.tree.fine_tune.init_actor_from_skill`; the node's ``critic_warmup`` freezes it first)
+        from (``node.init_from``'s model)
     :param run_up_skill: ``node.start_from``'s skill, which runs up to the obstacle at the start of every episode
     :param tensorboard_log: TensorBoard folder (runs named after the node): SB3's figures, the course metrics and
         skill choices of :class:`~sb3_skilltree.callbacks.CourseMetricsCallback`
@@ -121,10 +111,8 @@ def train_node(
         if tensorboard_log is not None:
             kwargs["tensorboard_log"] = str(tensorboard_log)
         model = setup.algorithm(setup.policy, setup.wrap(Monitor(env)), seed=node.seed, verbose=0, **kwargs)
-        if init_from is not None and Path(init_from).suffix == ".zip":
+        if init_from is not None:
             model.set_parameters(str(init_from), exact_match=True, device=model.device)
-        elif init_from is not None:
-            init_actor_from_skill(model, init_from, node.name)
         return model
 
     model = _learn(make_model, node, counter, progress_bar, checkpoint_dir, checkpoint_freq)
