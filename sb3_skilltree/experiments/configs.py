@@ -172,11 +172,27 @@ def _box() -> Experiment:
         replace(jumper, name=f"{jumper.name}_60k", label=f"{jumper.label}, 60k steps", steps=60_000)
         for jumper in (kept[0], naf_n5)
     )
+    # NAF's 60k fine-tune with clipped double-V targets (n_critics=2, as TD3 against overestimation), its walker too
+    twin_kwargs = {**hidden_bn["policy_kwargs"], "n_critics": 2}
+    twin_walker = replace(
+        hidden_walker,
+        name="naf_walk_hbn_twin",
+        label=f"{hidden_walker.label}, twin NAF networks",
+        overrides={**hidden_walker.overrides, "policy_kwargs": twin_kwargs},
+    )
+    naf_60k = doubled[1]
+    twin = replace(
+        naf_60k,
+        name=f"{naf_60k.name}_twin",
+        label=f"{naf_60k.label}, twin NAF networks",
+        overrides={**naf_60k.overrides, "policy_kwargs": twin_kwargs},
+        init_from=twin_walker.name,
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored, *doubled),
+        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored, *doubled, twin_walker, twin),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )
