@@ -26,9 +26,9 @@ import torch as th
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
 from sb3_skilltree.common.bootstrap import bootstrap_ci
-from sb3_skilltree.common.paths import pretrained_skill
-from sb3_skilltree.options import Skill, load_skill
+from sb3_skilltree.options import Skill
 from sb3_skilltree.options.run_up import before_hand_over, past_hand_back
+from sb3_skilltree.video import resolve_skill
 
 #: A controller: (observation, the course) -> action, a reset called at each episode's start, and what it is shown
 #: after each step (``Skill.observe``: a tree's termination conditions read it).
@@ -189,7 +189,7 @@ def main() -> None:
     args = parser.parse_args()
 
     th.set_num_threads(1)
-    walk, jump = (load_skill(name if Path(name).is_file() else pretrained_skill(name)) for name in (args.walk, args.jump))
+    walk, jump = resolve_skill(args.walk), resolve_skill(args.jump)
     env = gym.make(args.course, **args.env_kwargs)
     rule = HandOver(walk, jump, args.min_height, args.distance, args.hand_back_past)
     controllers: dict[str, Controller] = {
@@ -198,7 +198,7 @@ def main() -> None:
         "hand-over rule": (rule.act, rule.reset, lambda obs, info: None),
     }
     for path in args.tree:
-        controllers[f"tree {Path(path).name}"] = alone(load_skill(path))
+        controllers[f"tree {Path(path).name}"] = alone(resolve_skill(path))
     rows = {}
     for name, controller in controllers.items():
         episodes = [run_episode(env, controller, args.seed + i, args.min_height) for i in range(args.episodes)]

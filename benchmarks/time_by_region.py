@@ -18,8 +18,7 @@ how the episodes end (success, out of time, flipped). Whole episodes on the layo
 from __future__ import annotations
 
 import argparse
-from collections import Counter
-from pathlib import Path
+from collections import Counter, defaultdict
 from typing import Any
 
 import gymnasium as gym
@@ -27,13 +26,11 @@ import torch as th
 from hand_over_gates import Controller, HandOver, alone
 
 import sb3_skilltree  # noqa: F401  (registers SkillTree/*)
-from sb3_skilltree.common.paths import pretrained_skill
-from sb3_skilltree.options import Skill, load_skill
+from sb3_skilltree.options import Skill
 from sb3_skilltree.options.run_up import NOSE_OFFSET, TORSO_HALF_LENGTH, before_hand_over, past_hand_back
+from sb3_skilltree.video import resolve_skill
 
 PARTS = ("run-in", "tall box", "after tall", "low box", "flat")
-#: Seconds per env step of the courses (HalfCheetah's frame skip 5 at dt 0.01).
-STEP_SECONDS = 0.05
 
 
 def part_of(course: Any, min_height: float, distance: float, hand_back_past: float) -> str:
@@ -56,7 +53,8 @@ def part_of(course: Any, min_height: float, distance: float, hand_back_past: flo
 def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.Namespace) -> dict[str, Any]:
     """Steps and metres per part over the episodes, and how they ended."""
     act, reset, observe = controller
-    steps, metres, ends = Counter[str](), Counter[str](), Counter[str]()
+    steps, ends = Counter[str](), Counter[str]()
+    metres: defaultdict[str, float] = defaultdict(float)
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         reset()
@@ -72,7 +70,8 @@ def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.N
             metres[part] += float(course.data.qpos[0]) - x  # type: ignore[attr-defined]
             done = terminated or truncated
         ends["success" if info["is_success"] else "flipped" if info["flipped"] else "out of time"] += 1
-    return {"steps": steps, "metres": metres, "ends": ends, "episodes": len(seeds)}
+    step_seconds = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+    return {"steps": steps, "metres": metres, "ends": ends, "episodes": len(seeds), "step_seconds": step_seconds}
 
 
 def format_rows(name: str, figures: dict[str, Any]) -> list[str]:
@@ -81,7 +80,7 @@ def format_rows(name: str, figures: dict[str, Any]) -> list[str]:
     rows = []
     for part in PARTS:
         steps, metres = figures["steps"][part], figures["metres"][part]
-        speed = metres / (steps * STEP_SECONDS) if steps else float("nan")
+        speed = metres / (steps * figures["step_seconds"]) if steps else float("nan")
         rows.append(f"| {name} | {part} | {steps / episodes:.1f} | {metres / episodes:.2f} | {speed:.2f} |")
     return rows
 
@@ -91,7 +90,7 @@ def controller_of(name: str, walk: Skill, jump: Skill, args: argparse.Namespace)
     if name == "rule":
         rule = HandOver(walk, jump, args.min_height, args.distance, args.hand_back_past)
         return rule.act, rule.reset, lambda obs, info: None
-    return alone(load_skill(name if Path(name).is_file() else pretrained_skill(name)))
+    return alone(resolve_skill(name))
 
 
 def main() -> None:
@@ -109,7 +108,7 @@ def main() -> None:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
 
     th.set_num_threads(1)
-    walk, jump = (load_skill(n if Path(n).is_file() else pretrained_skill(n)) for n in (args.walk, args.jump))
+    walk, jump = resolve_skill(args.walk), resolve_skill(args.jump)
     env = gym.make("SkillTree/CheetahSteps-v1")
     seeds = range(args.seed, args.seed + args.episodes)
     print(f"SkillTree/CheetahSteps-v1, layouts {seeds.start}-{seeds.stop - 1}")
