@@ -51,3 +51,10 @@ def test_measure_counts_every_step_and_each_ending(benchmark):
     assert set(figures["steps"]) <= set(benchmark.PARTS)
     rows = benchmark.format_rows("still", figures)
     assert len(rows) == len(benchmark.PARTS) and rows[0].startswith("| still | run-in | ")
+
+
+def test_an_unknown_controller_is_named(benchmark):
+    with pytest.raises(FileNotFoundError, match="no shipped skill 'nope'"):
+        benchmark.controller_of("nope", None, None, None)
+    with pytest.raises(FileNotFoundError, match=r"no skill file 'missing/x\.skill\.pt'"):
+        benchmark.controller_of("missing/x.skill.pt", None, None, None)
