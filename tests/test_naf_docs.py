@@ -97,7 +97,7 @@ def test_naf_md_parameter_tables_are_the_docstrings() -> None:
 
 
 def test_naf_md_names_no_removed_option() -> None:
-    from sb3_skilltree.naf.policies import REMOVED_OPTIONS
+    from sb3_skilltree.naf.network import REMOVED_OPTIONS
 
     text = DOC.read_text()
     for name in [*REMOVED_OPTIONS, "renorm", "BatchRenorm1d"]:

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.utils import ConstantSchedule
 
-from sb3_skilltree.naf.policies import MultiInputPolicy, NAFNetwork, NAFPolicy, drop_removed_options
+from sb3_skilltree.naf.network import NAFNetwork, drop_removed_options
+from sb3_skilltree.naf.policies import MultiInputPolicy, NAFPolicy
 
 
 def make_policy(obs_dim: int, action_dim: int, seed: int = 0, **kwargs) -> NAFPolicy:

@@ -18,15 +18,8 @@ from torch.nn import functional as F
 
 from sb3_skilltree.common.buffers import GatherReplayBuffer
 from sb3_skilltree.common.checks import check_choice, check_int, check_number
-from sb3_skilltree.naf.policies import (
-    REMOVED_OPTIONS,
-    MlpPolicy,
-    MultiInputPolicy,
-    NAFNetwork,
-    NAFPolicy,
-    drop_removed_options,
-    removed_option_error,
-)
+from sb3_skilltree.naf.network import REMOVED_OPTIONS, NAFNetwork, drop_removed_options, removed_option_error
+from sb3_skilltree.naf.policies import MlpPolicy, MultiInputPolicy, NAFPolicy
 
 SelfNAF = TypeVar("SelfNAF", bound="NAF")
 
