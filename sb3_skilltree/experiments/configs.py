@@ -188,11 +188,24 @@ def _box() -> Experiment:
         overrides={**naf_60k.overrides, "policy_kwargs": twin_kwargs},
         init_from=twin_walker.name,
     )
+    twin_30k = replace(twin, name=f"{naf_n5.name}_twin", label=f"{naf_n5.label}, twin NAF networks", steps=30_000)
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
         paper_claim="NAF models performed much better than DDPG models (for the basic skills).",
-        arms=(*walkers, *jumpers, longer, hidden_walker, hidden_jumper, *kept, *explored, *doubled, twin_walker, twin),
+        arms=(
+            *walkers,
+            *jumpers,
+            longer,
+            hidden_walker,
+            hidden_jumper,
+            *kept,
+            *explored,
+            *doubled,
+            twin_walker,
+            twin,
+            twin_30k,
+        ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
     )
