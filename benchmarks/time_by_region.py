@@ -12,7 +12,8 @@ Each step is put in the part of the course the cheetah is in when it starts (the
 - ``flat``: the rest.
 
 Printed per controller: the mean steps per episode in each part, the metres covered there and the speed (m/s), and
-how the episodes end (success, out of time, flipped). Whole episodes on the layouts of reset seeds ``--seed`` on.
+how the episodes end (success, out of time, flipped; how far short of the finish line the episodes out of time
+stopped). Whole episodes on the layouts of reset seeds ``--seed`` on.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from collections import Counter, defaultdict
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch as th
 from hand_over_gates import Controller, HandOver, alone
 
@@ -55,6 +57,7 @@ def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.N
     act, reset, observe = controller
     steps, ends = Counter[str](), Counter[str]()
     metres: defaultdict[str, float] = defaultdict(float)
+    short: list[float] = []  # metres still to the finish line when an episode ran out of time
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         reset()
@@ -69,9 +72,29 @@ def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.N
             steps[part] += 1
             metres[part] += float(course.data.qpos[0]) - x  # type: ignore[attr-defined]
             done = terminated or truncated
-        ends["success" if info["is_success"] else "flipped" if info["flipped"] else "out of time"] += 1
+        end = "success" if info["is_success"] else "flipped" if info["flipped"] else "out of time"
+        ends[end] += 1
+        if end == "out of time":
+            short.append(float(course.finish_x) - float(course.data.qpos[0]))  # type: ignore[attr-defined]
     step_seconds = float(env.unwrapped.dt)  # type: ignore[attr-defined]
-    return {"steps": steps, "metres": metres, "ends": ends, "episodes": len(seeds), "step_seconds": step_seconds}
+    return {
+        "steps": steps,
+        "metres": metres,
+        "ends": ends,
+        "short": short,
+        "episodes": len(seeds),
+        "step_seconds": step_seconds,
+    }
+
+
+def format_ends(name: str, figures: dict[str, Any]) -> str:
+    """How the episodes ended, with how far short of the finish line the ones out of time stopped."""
+    ends = figures["ends"]
+    line = f"{name}: " + ", ".join(f"{ends[end]} {end}" for end in ("success", "out of time", "flipped"))
+    if figures["short"]:
+        low, mid, high = np.percentile(figures["short"], [25, 50, 75])
+        line += f" (out of time {mid:.1f} m short of the finish, quartiles {low:.1f}-{high:.1f})"
+    return line
 
 
 def format_rows(name: str, figures: dict[str, Any]) -> list[str]:
@@ -117,9 +140,7 @@ def main() -> None:
     for name in args.controllers:
         figures = measure(env, controller_of(name, walk, jump, args), seeds, args)
         print("\n".join(format_rows(name, figures)), flush=True)
-        endings.append(
-            f"{name}: " + ", ".join(f"{figures['ends'][end]} {end}" for end in ("success", "out of time", "flipped"))
-        )
+        endings.append(format_ends(name, figures))
     print("\n".join(endings))
 
 

@@ -51,6 +51,9 @@ def test_measure_counts_every_step_and_each_ending(benchmark):
     assert set(figures["steps"]) <= set(benchmark.PARTS)
     rows = benchmark.format_rows("still", figures)
     assert len(rows) == len(benchmark.PARTS) and rows[0].startswith("| still | run-in | ")
+    # standing still, each episode stops the whole course short of its finish line
+    assert len(figures["short"]) == 2 and all(distance > 20.0 for distance in figures["short"])
+    assert benchmark.format_ends("still", figures).startswith("still: 0 success, 2 out of time, 0 flipped (out of time ")
 
 
 def test_an_unknown_controller_is_named(benchmark):
