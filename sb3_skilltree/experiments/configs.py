@@ -188,7 +188,14 @@ def _box() -> Experiment:
         overrides={**naf_60k.overrides, "policy_kwargs": twin_kwargs},
         init_from=twin_walker.name,
     )
-    twin_30k = replace(twin, name=f"{naf_n5.name}_twin", label=f"{naf_n5.label}, twin NAF networks", steps=30_000)
+    # The same at noise std 0.3: with the value held, is std 0.5 still the best, or does it make the jumper flip?
+    naf_n3 = next(arm for arm in explored if arm.name == f"{kept[1].name}_n3")
+    twin_n3 = replace(
+        twin,
+        name=f"{naf_n3.name}_60k_twin",
+        label=f"{naf_n3.label}, 60k steps, twin NAF networks",
+        overrides={**twin.overrides, "noise_std": 0.3},
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -204,7 +211,7 @@ def _box() -> Experiment:
             *doubled,
             twin_walker,
             twin,
-            twin_30k,
+            twin_n3,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
