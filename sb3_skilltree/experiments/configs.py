@@ -166,8 +166,9 @@ def _box() -> Experiment:
             for jumper in kept
         ),
     )
+    noisy = {arm.name: arm for arm in explored}
     # Twice the fine-tuning budget, each algorithm at its best noise (NAF std 0.5, DDPG the recipe's 0.1)
-    naf_n5 = next(arm for arm in explored if arm.name == f"{kept[1].name}_n5")
+    naf_n5 = noisy[f"{kept[1].name}_n5"]
     doubled = tuple(
         replace(jumper, name=f"{jumper.name}_60k", label=f"{jumper.label}, 60k steps", steps=60_000)
         for jumper in (kept[0], naf_n5)
@@ -189,12 +190,12 @@ def _box() -> Experiment:
         init_from=twin_walker.name,
     )
     # The same at noise std 0.3: with the value held, is std 0.5 still the best, or does it make the jumper flip?
-    naf_n3 = next(arm for arm in explored if arm.name == f"{kept[1].name}_n3")
+    naf_n3 = noisy[f"{kept[1].name}_n3"]
     twin_n3 = replace(
         twin,
         name=f"{naf_n3.name}_60k_twin",
         label=f"{naf_n3.label}, 60k steps, twin NAF networks",
-        overrides={**twin.overrides, "noise_std": 0.3},
+        overrides={**twin.overrides, "noise_std": naf_n3.overrides["noise_std"]},
     )
     return Experiment(
         name="box",
