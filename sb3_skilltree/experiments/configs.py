@@ -197,6 +197,13 @@ def _box() -> Experiment:
         label=f"{naf_n3.label}, 60k steps, twin NAF networks",
         overrides={**twin.overrides, "noise_std": naf_n3.overrides["noise_std"]},
     )
+    # The std 0.5 twins at a third of the learning rate: does a slower fine-tune keep every seed's jumper upright?
+    twin_lr3 = replace(
+        twin,
+        name=f"{twin.name}_lr3",
+        label=f"{twin.label}, learning rate 3e-4",
+        overrides={**twin.overrides, "learning_rate": 3e-4},
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -213,6 +220,7 @@ def _box() -> Experiment:
             twin_walker,
             twin,
             twin_n3,
+            twin_lr3,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
