@@ -1,12 +1,13 @@
 # The v1 jumper's chain of trees/steps_v1.yml retrained with every node's SB3 model kept (walk_v1 the shipped one),
-# and two ways of making the jumper faster, each with the dense reward instead of the jump reward: jump_fast trains
-# jump_v1's last stage so, jump_v1_dense fine-tunes jump_v1's whole model (its critic too) 60k steps more.
+# its last stage again with seeds 1 and 2 (jump_v1_s1, jump_v1_s2), and two fine-tunes for speed with the dense
+# reward instead of the jump reward: jump_fast trains jump_v1's last stage so, jump_v1_dense fine-tunes jump_v1's
+# whole model (its critic too) 60k steps more.
 #   python -m sb3_skilltree train-tree trees/steps_v1_jumper_speed.yml --eval-episodes 20
-# About 4 h on one core. Evaluated as the hand-over rule's jumper with benchmarks/time_by_region.py --jump FILE;
+# About 5 h on one core. Evaluated as the hand-over rule's jumper with benchmarks/time_by_region.py --jump FILE;
 # figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
 name: steps_v1_jumper_speed
 description: the v1 jumper retrained with its models kept, and fine-tuned with the dense reward for speed
-roots: [jump_v1, jump_fast, jump_v1_dense]
+roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense]
 nodes:
   walk:
     algorithm: ddpg
@@ -57,6 +58,26 @@ nodes:
     overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
     steps: 100000
     seed: 0
+  jump_v1_s1:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
+    hyperparams: ddpg
+    init_from: jump_long_boxes
+    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
+    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
+    steps: 100000
+    seed: 1
+  jump_v1_s2:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
+    hyperparams: ddpg
+    init_from: jump_long_boxes
+    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
+    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
+    steps: 100000
+    seed: 2
   jump_fast:
     algorithm: ddpg
     course: SkillTree/CheetahSteps-v1
