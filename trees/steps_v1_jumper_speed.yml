@@ -48,7 +48,7 @@ nodes:
     overrides: {learning_starts: 1000}
     steps: 150000
     seed: 0
-  jump_v1:
+  jump_v1: &last_stage
     algorithm: ddpg
     course: SkillTree/CheetahSteps-v1
     env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
@@ -58,43 +58,7 @@ nodes:
     overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
     steps: 100000
     seed: 0
-  jump_v1_s1:
-    algorithm: ddpg
-    course: SkillTree/CheetahSteps-v1
-    env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
-    hyperparams: ddpg
-    init_from: jump_long_boxes
-    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
-    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
-    steps: 100000
-    seed: 1
-  jump_v1_s2:
-    algorithm: ddpg
-    course: SkillTree/CheetahSteps-v1
-    env_kwargs: {reward_mode: jump, flip_penalty: 100.0}
-    hyperparams: ddpg
-    init_from: jump_long_boxes
-    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
-    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
-    steps: 100000
-    seed: 2
-  jump_fast:
-    algorithm: ddpg
-    course: SkillTree/CheetahSteps-v1
-    env_kwargs: {flip_penalty: 100.0}
-    hyperparams: ddpg
-    init_from: jump_long_boxes
-    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
-    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
-    steps: 100000
-    seed: 0
-  jump_v1_dense:
-    algorithm: ddpg
-    course: SkillTree/CheetahSteps-v1
-    env_kwargs: {flip_penalty: 100.0}
-    hyperparams: ddpg
-    init_from: jump_v1
-    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
-    overrides: {learning_starts: 1000, learning_rate: 0.0001, noise_type: normal, noise_std: 0.05}
-    steps: 60000
-    seed: 0
+  jump_v1_s1: {<<: *last_stage, seed: 1}
+  jump_v1_s2: {<<: *last_stage, seed: 2}
+  jump_fast: {<<: *last_stage, env_kwargs: {flip_penalty: 100.0}}
+  jump_v1_dense: {<<: *last_stage, env_kwargs: {flip_penalty: 100.0}, init_from: jump_v1, steps: 60000}
