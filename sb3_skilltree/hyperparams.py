@@ -18,16 +18,23 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import yaml
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.utils import LinearSchedule
 from torch import nn
+
+from sb3_skilltree.common.noise import DecayingNormalActionNoise
 
 #: Activation functions a ``policy_kwargs`` string may name (as ``nn.X``, ``th.nn.X`` or ``torch.nn.X``).
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     name: getattr(nn, name) for name in ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Identity")
 }
+#: Keys this reader adds to the zoo's: normal noise whose std falls linearly from ``noise_std`` to ``noise_std_final``
+#: over ``noise_decay_steps`` noisy steps (:class:`~sb3_skilltree.common.noise.DecayingNormalActionNoise`).
+DECAY_KEYS = ("noise_std_final", "noise_decay_steps")
 #: Keys of a zoo entry that are not constructor arguments.
-ZOO_KEYS = frozenset({"n_timesteps", "policy", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack"})
+ZOO_KEYS = frozenset(
+    {"n_timesteps", "policy", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack", *DECAY_KEYS}
+)
 #: Zoo keys this reader does not support (they need code).
 UNSUPPORTED_KEYS = frozenset({"frame_stack", "callback", "vec_env_wrapper"})
 #: Where ``env_wrapper`` classes may come from: this project's wrappers, Gymnasium's and SB3's (a module named here,
@@ -256,13 +263,42 @@ def entry_kwargs(
         if isinstance(entry.get(key), list):
             entry[key] = tuple(entry[key])
     noise_type = zoo.pop("noise_type", None)
-    if noise_type is not None:
-        if n_actions is None:
-            raise HyperparameterError(f"{where} noise_type needs the action dimension (n_actions)")
-        std = float(zoo.pop("noise_std", 0.1))
-        noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
-        if noise_type not in noises:
-            raise HyperparameterError(f"{where} noise_type {noise_type!r}; allowed: {sorted(noises)}")
-        entry["action_noise"] = noises[noise_type](np.zeros(n_actions), std * np.ones(n_actions))
-    zoo.pop("noise_std", None)
+    decay = {key: zoo.pop(key) for key in DECAY_KEYS if key in zoo}
+    if noise_type is not None and n_actions is None:
+        raise HyperparameterError(f"{where} noise_type needs the action dimension (n_actions)")
+    noise = action_noise(noise_type, zoo.pop("noise_std", 0.1), n_actions or 0, decay, where)
+    if noise is not None:
+        entry["action_noise"] = noise
     return entry, zoo
+
+
+def action_noise(noise_type: str | None, std: Any, n_actions: int, decay: dict[str, Any], where: str) -> ActionNoise | None:
+    """The action noise a zoo entry's ``noise_type`` and ``noise_std`` (and this reader's :data:`DECAY_KEYS`) ask for.
+
+    :param noise_type: ``"normal"``, ``"ornstein-uhlenbeck"`` or None (no noise)
+    :param std: the noise's standard deviation (with ``decay``, at the first step)
+    :param n_actions: action dimension
+    :param decay: the entry's ``noise_std_final`` and ``noise_decay_steps``, both or neither (empty)
+    :param where: what to name in error messages (file and entry)
+    :raises HyperparameterError: an unknown noise type, or decay keys without normal noise, one of them alone or out
+        of range
+    """
+    if decay and (noise_type != "normal" or len(decay) != len(DECAY_KEYS)):
+        raise HyperparameterError(
+            f"{where} {' and '.join(decay)}: a decaying noise needs noise_type: normal and both of {list(DECAY_KEYS)}"
+        )
+    if noise_type is None:
+        return None
+    noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
+    if noise_type not in noises:
+        raise HyperparameterError(f"{where} noise_type {noise_type!r}; allowed: {sorted(noises)}")
+    mean, sigma = np.zeros(n_actions), float(std) * np.ones(n_actions)
+    if not decay:
+        return noises[noise_type](mean, sigma)
+    final = decay["noise_std_final"]
+    if isinstance(final, bool) or not isinstance(final, int | float):
+        raise HyperparameterError(f"{where} noise_std_final must be a number, got {final!r}")
+    try:
+        return DecayingNormalActionNoise(mean, sigma, final * np.ones(n_actions), decay["noise_decay_steps"])
+    except (TypeError, ValueError) as error:
+        raise HyperparameterError(f"{where} {error}") from None

@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
 from stable_baselines3 import DDPG, DQN, TD3
 from stable_baselines3.common.monitor import Monitor
@@ -8,6 +9,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from torch import nn
 
 from sb3_skilltree import hyperparams
+from sb3_skilltree.common.noise import DecayingNormalActionNoise
 from sb3_skilltree.hyperparams import (
     HyperparameterError,
     algorithm_kwargs,
@@ -80,6 +82,31 @@ def test_malformed_yaml_and_missing_entry(tmp_path):
     path.write_text("Pendulum-v1:\n  noise_type: pink\n")
     with pytest.raises(HyperparameterError, match="noise_type 'pink'"):
         algorithm_kwargs(DDPG, "Pendulum-v1", path, n_actions=1)
+
+
+def test_decaying_noise_keys(tmp_path):
+    entry = {"noise_type": "normal", "noise_std": 0.5, "noise_std_final": 0.1, "noise_decay_steps": 1000}
+    kwargs, zoo = entry_kwargs(NAF, entry, "naf.yml: [X]", n_actions=2)
+    noise = kwargs["action_noise"]
+    assert isinstance(noise, DecayingNormalActionNoise) and noise.decay_steps == 1000 and not zoo
+    np.testing.assert_allclose(noise.sigma, [0.5, 0.5])
+    np.testing.assert_allclose(noise.final_sigma, [0.1, 0.1])
+
+
+@pytest.mark.parametrize(
+    ("entry", "match"),
+    [
+        ({"noise_type": "normal", "noise_std_final": 0.1}, r"noise_std_final: a decaying noise needs .* both of"),
+        ({"noise_std_final": 0.1, "noise_decay_steps": 10}, "needs noise_type: normal"),
+        ({"noise_type": "ornstein-uhlenbeck", "noise_std_final": 0.1, "noise_decay_steps": 10}, "needs noise_type: normal"),
+        ({"noise_type": "normal", "noise_std_final": "low", "noise_decay_steps": 10}, "noise_std_final must be a number"),
+        ({"noise_type": "normal", "noise_std_final": -0.1, "noise_decay_steps": 10}, "final_sigma must be >= 0"),
+        ({"noise_type": "normal", "noise_std_final": 0.1, "noise_decay_steps": 0}, "decay_steps must be an integer >= 1"),
+    ],
+)
+def test_decaying_noise_bad_keys_name_the_entry(entry, match):
+    with pytest.raises(HyperparameterError, match=rf"naf\.yml: \[X\] .*{match}"):
+        entry_kwargs(NAF, entry, "naf.yml: [X]", n_actions=2)
 
 
 def test_linear_schedule(tmp_path):

@@ -5,7 +5,9 @@ import pytest
 
 from sb3_skilltree import zoo
 from sb3_skilltree.__main__ import main as cli_main
+from sb3_skilltree.common.noise import DecayingNormalActionNoise
 from sb3_skilltree.common.paths import hyperparams_file
+from sb3_skilltree.hyperparams import HyperparameterError
 from sb3_skilltree.version import __version__
 from sb3_skilltree.zoo.options import TRAIN_FLAGS, split_options
 from tests.course_helpers import needs_gl
@@ -77,6 +79,26 @@ def test_zoo_trains_naf_on_a_course(tmp_path, monkeypatch):
 
     assert rl_zoo3.train.ExperimentManager is rl_zoo3.exp_manager.ExperimentManager
     assert signal.getsignal(signal.SIGTERM) is sigterm_handler
+
+
+def test_zoo_train_builds_the_decaying_noise_of_a_conf_file(tmp_path, monkeypatch):
+    pytest.importorskip("rl_zoo3")
+    monkeypatch.setattr(sys, "argv", sys.argv[:1])
+    conf = tmp_path / "ddpg.yml"
+    entry = "  noise_type: normal\n  noise_std: 0.5\n  noise_std_final: 0.1\n  noise_decay_steps: 1000\n"
+    conf.write_text("Pendulum-v1:\n  n_timesteps: 100\n  policy: MlpPolicy\n  learning_starts: 50\n" + entry)
+    from stable_baselines3 import DDPG
+
+    learned = []
+    monkeypatch.setattr(DDPG, "learn", lambda self, *args, **kwargs: learned.append(self.action_noise) or self)
+    args = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "-conf", str(conf), "-f", str(tmp_path), "--eval-freq", "-1"]
+    assert zoo.main([*args, "--verbose", "0"]) == 0
+    (noise,) = learned
+    assert isinstance(noise, DecayingNormalActionNoise) and noise.decay_steps == 1000
+    assert noise.initial_sigma.tolist() == [0.5] and noise.final_sigma.tolist() == [0.1]
+    conf.write_text(conf.read_text().replace("  noise_type: normal\n", ""))
+    with pytest.raises(HyperparameterError, match=r"\[Pendulum-v1\] noise_std_final and noise_decay_steps: .*normal"):
+        zoo.main(args)
 
 
 @needs_gl

@@ -1,1 +1,2 @@
-"""Building blocks shared across the package: argument checks, package paths, torch layers, a replay buffer."""
+"""Building blocks shared across the package: argument checks, package paths, torch layers, a replay buffer,
+an action noise on a schedule."""

@@ -204,6 +204,18 @@ def _box() -> Experiment:
         label=f"{twin.label}, learning rate 3e-4",
         overrides={**twin.overrides, "learning_rate": 3e-4},
     )
+    # The std 0.5 twins with the noise falling linearly to the recipe's 0.1 at step 59k: wide to find the jump, narrow to
+    # keep it
+    twin_decay = replace(
+        twin,
+        name=f"{twin.name}_decay",
+        label=f"{twin.label}, noise std 0.5 falling to 0.1",
+        overrides={
+            **twin.overrides,
+            "noise_std_final": 0.1,
+            "noise_decay_steps": 59_000,
+        },
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -221,6 +233,7 @@ def _box() -> Experiment:
             twin,
             twin_n3,
             twin_lr3,
+            twin_decay,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,

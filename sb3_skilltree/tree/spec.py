@@ -86,9 +86,10 @@ TRAINED_KEYS = COMMON_KEYS | {"algorithm", "course", "env_kwargs", "hyperparams"
 LEAF_KEYS = TRAINED_KEYS | {"init_from", "start_from"}
 META_KEYS = TRAINED_KEYS | {"children", "option_steps", "include_last_skill", "observation_extras"}
 PRETRAINED_KEYS = COMMON_KEYS | {"pretrained"}
-#: rl-zoo3 keys an override may set besides constructor arguments (the noise keys build ``action_noise``;
-#: ``env_wrapper`` wraps the training env, checked as a zoo file's is).
-ZOO_OVERRIDE_KEYS = frozenset({"noise_type", "noise_std", "env_wrapper"})
+#: rl-zoo3 keys an override may set besides constructor arguments (the noise keys build ``action_noise``, a decaying
+#: one with ``noise_std_final`` and ``noise_decay_steps``; ``env_wrapper`` wraps the training env, checked as a zoo
+#: file's is).
+ZOO_OVERRIDE_KEYS = frozenset({"noise_type", "noise_std", "noise_std_final", "noise_decay_steps", "env_wrapper"})
 #: Constructor arguments that a spec never sets (the trainer does).
 RESERVED_ARGUMENTS = frozenset({"seed", "replay_buffer_class", "replay_buffer_kwargs"})
 

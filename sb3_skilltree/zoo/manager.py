@@ -1,9 +1,10 @@
 """The rl-zoo3 ``ExperimentManager`` behind ``python -m sb3_skilltree.zoo train``: resumable runs and Optuna
 sweeps shared by many workers. Imported only when rl-zoo3 (and so Optuna) is installed.
 
-:class:`SkillTreeExperimentManager` overrides six rl-zoo3 methods, each around a call to rl-zoo3's own:
+:class:`SkillTreeExperimentManager` overrides seven rl-zoo3 methods, each around a call to rl-zoo3's own:
 ``create_callbacks``, ``_load_pretrained_agent``, ``_maybe_normalize`` and ``learn`` for ``--resume`` (see
-:mod:`sb3_skilltree.zoo`), ``_create_sampler`` and ``hyperparameters_optimization`` for sweeps.
+:mod:`sb3_skilltree.zoo`), ``_create_sampler`` and ``hyperparameters_optimization`` for sweeps, and
+``_preprocess_action_noise`` for the decaying noise of :data:`sb3_skilltree.hyperparams.DECAY_KEYS`.
 
 **Why the sweep needs more than rl-zoo3's ``--storage``.** rl-zoo3 passes the ``--storage`` string (or a
 ``JournalStorage`` for ``.log``) to ``optuna.create_study`` as it is, so
@@ -61,6 +62,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from sb3_skilltree.hyperparams import DECAY_KEYS, action_noise
 from sb3_skilltree.zoo.options import ZooOptions
 
 HEARTBEAT_KEY = "sb3_skilltree:heartbeat"
@@ -308,6 +310,17 @@ class SkillTreeExperimentManager(ExperimentManager):
             print(f"Loading replay buffer {buffer}")
             model.load_replay_buffer(buffer, truncate_last_traj=self.truncate_last_trajectory)  # type: ignore[attr-defined]
         return model
+
+    def _preprocess_action_noise(
+        self, hyperparams: dict[str, Any], saved_hyperparams: dict[str, Any], env: VecEnv
+    ) -> dict[str, Any]:
+        decay = {key: hyperparams.pop(key) for key in DECAY_KEYS if key in hyperparams}  # this reader's keys
+        noise_type, std = hyperparams.get("noise_type"), hyperparams.get("noise_std", 0.1)
+        hyperparams = super()._preprocess_action_noise(hyperparams, saved_hyperparams, env)
+        if decay:  # the noise train-tree and the experiments build from the same entry
+            where = f"[{self.env_name}]"
+            hyperparams["action_noise"] = action_noise(noise_type, std, self.n_actions, decay, where)
+        return hyperparams
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
         stats = self.options.resume.vecnormalize if self.options.resume else None
