@@ -26,7 +26,7 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-from sb3_skilltree.experiments.configs import TRAIN_KWARGS
+from sb3_skilltree.experiments.settings import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 
 COURSE = "SkillTree/CheetahBox-v0"

@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 import torch as th
 
-from sb3_skilltree.experiments.configs import TRAIN_KWARGS
+from sb3_skilltree.experiments.settings import TRAIN_KWARGS
 from sb3_skilltree.naf import NAF  # importing the package registers the courses
 from sb3_skilltree.wrappers import ScaleReward
 
