@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import math
 from pathlib import Path
 from typing import Any
 
@@ -292,13 +293,14 @@ def action_noise(noise_type: str | None, std: Any, n_actions: int, decay: dict[s
     noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
     if noise_type not in noises:
         raise HyperparameterError(f"{where} noise_type {noise_type!r}; allowed: {sorted(noises)}")
+    stds = {"noise_std": std, **({"noise_std_final": decay["noise_std_final"]} if decay else {})}
+    for key, value in stds.items():
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value < math.inf:
+            raise HyperparameterError(f"{where} {key} must be a finite number >= 0, got {value!r}")
     mean, sigma = np.zeros(n_actions), float(std) * np.ones(n_actions)
     if not decay:
         return noises[noise_type](mean, sigma)
-    final = decay["noise_std_final"]
-    if isinstance(final, bool) or not isinstance(final, int | float):
-        raise HyperparameterError(f"{where} noise_std_final must be a number, got {final!r}")
     try:
-        return DecayingNormalActionNoise(mean, sigma, final * np.ones(n_actions), decay["noise_decay_steps"])
+        return DecayingNormalActionNoise(mean, sigma, stds["noise_std_final"] * np.ones(n_actions), decay["noise_decay_steps"])
     except (TypeError, ValueError) as error:
         raise HyperparameterError(f"{where} {error}") from None

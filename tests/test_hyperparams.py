@@ -99,8 +99,16 @@ def test_decaying_noise_keys(tmp_path):
         ({"noise_type": "normal", "noise_std_final": 0.1}, r"noise_std_final: a decaying noise needs .* both of"),
         ({"noise_std_final": 0.1, "noise_decay_steps": 10}, "needs noise_type: normal"),
         ({"noise_type": "ornstein-uhlenbeck", "noise_std_final": 0.1, "noise_decay_steps": 10}, "needs noise_type: normal"),
-        ({"noise_type": "normal", "noise_std_final": "low", "noise_decay_steps": 10}, "noise_std_final must be a number"),
-        ({"noise_type": "normal", "noise_std_final": -0.1, "noise_decay_steps": 10}, "final_sigma must be >= 0"),
+        (
+            {"noise_type": "normal", "noise_std_final": "low", "noise_decay_steps": 10},
+            "noise_std_final must be a finite number",
+        ),
+        (
+            {"noise_type": "normal", "noise_std_final": -0.1, "noise_decay_steps": 10},
+            "noise_std_final must be a finite number",
+        ),
+        ({"noise_type": "normal", "noise_std": -0.5}, r"noise_std must be a finite number >= 0, got -0\.5"),
+        ({"noise_type": "normal", "noise_std": "wide"}, "noise_std must be a finite number >= 0, got 'wide'"),
         ({"noise_type": "normal", "noise_std_final": 0.1, "noise_decay_steps": 0}, "decay_steps must be an integer >= 1"),
     ],
 )
