@@ -119,19 +119,20 @@ def test_lost_lease_stops_a_run_without_writing(tmp_path):
     experiment = tiny(3000)
     arm = experiment.arms[0]
     folder = run_dir(tmp_path, experiment, arm, 0)
-    lease = Lease(folder, "a", ttl=60, heartbeat=0.2)
+    # No background heartbeat during the run: one racing the takeover below could write our lease back over it.
+    lease = Lease(folder, "a", ttl=60, heartbeat=30)
     assert lease.acquire()
+    check = lease.check
 
-    def take_over():  # another worker takes the run once the first checkpoint exists
-        while not (folder / "checkpoints" / "checkpoint.json").is_file():
-            time.sleep(0.05)
-        (folder / LEASE).write_text(json.dumps({**read_lease(folder), "token": "other", "driver": "b"}))
+    def take_over_then_check():  # another worker takes the run once the first checkpoint exists; a heartbeat sees it
+        if (folder / "checkpoints" / "checkpoint.json").is_file() and read_lease(folder)["token"] == lease.token:
+            (folder / LEASE).write_text(json.dumps({**read_lease(folder), "token": "other", "driver": "b"}))
+            lease.renew()
+        check()
 
-    thief = threading.Thread(target=take_over)
-    thief.start()
+    lease.check = take_over_then_check  # type: ignore[method-assign]
     with pytest.raises(LeaseLost, match=r"\(driver b\)"):
         run_one(experiment, arm, 0, tmp_path, checkpoint_freq=250, progress_bar=False, lease=lease)
-    thief.join()
     lease.release()
     state = json.loads((folder / "checkpoints" / "checkpoint.json").read_text())
     rows = (folder / "evaluations.csv").read_text().splitlines()
