@@ -12,7 +12,6 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
-import math
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, Ornst
 from stable_baselines3.common.utils import LinearSchedule
 from torch import nn
 
+from sb3_skilltree.common.checks import check_number
 from sb3_skilltree.common.noise import DecayingNormalActionNoise
 
 #: Activation functions a ``policy_kwargs`` string may name (as ``nn.X``, ``th.nn.X`` or ``torch.nn.X``).
@@ -293,14 +293,11 @@ def action_noise(noise_type: str | None, std: Any, n_actions: int, decay: dict[s
     noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
     if noise_type not in noises:
         raise HyperparameterError(f"{where} noise_type {noise_type!r}; allowed: {sorted(noises)}")
-    stds = {"noise_std": std, **({"noise_std_final": decay["noise_std_final"]} if decay else {})}
-    for key, value in stds.items():
-        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value < math.inf:
-            raise HyperparameterError(f"{where} {key} must be a finite number >= 0, got {value!r}")
-    mean, sigma = np.zeros(n_actions), float(std) * np.ones(n_actions)
-    if not decay:
-        return noises[noise_type](mean, sigma)
     try:
-        return DecayingNormalActionNoise(mean, sigma, stds["noise_std_final"] * np.ones(n_actions), decay["noise_decay_steps"])
+        mean, sigma = np.zeros(n_actions), check_number("noise_std", std, 0) * np.ones(n_actions)
+        if not decay:
+            return noises[noise_type](mean, sigma)
+        final = check_number("noise_std_final", decay["noise_std_final"], 0) * np.ones(n_actions)
+        return DecayingNormalActionNoise(mean, sigma, final, decay["noise_decay_steps"])
     except (TypeError, ValueError) as error:
         raise HyperparameterError(f"{where} {error}") from None

@@ -101,14 +101,15 @@ def test_decaying_noise_keys(tmp_path):
         ({"noise_type": "ornstein-uhlenbeck", "noise_std_final": 0.1, "noise_decay_steps": 10}, "needs noise_type: normal"),
         (
             {"noise_type": "normal", "noise_std_final": "low", "noise_decay_steps": 10},
-            "noise_std_final must be a finite number",
+            "noise_std_final must be a number, got str",
         ),
         (
             {"noise_type": "normal", "noise_std_final": -0.1, "noise_decay_steps": 10},
-            "noise_std_final must be a finite number",
+            r"noise_std_final must be in \[0, inf\), got -0\.1",
         ),
-        ({"noise_type": "normal", "noise_std": -0.5}, r"noise_std must be a finite number >= 0, got -0\.5"),
-        ({"noise_type": "normal", "noise_std": "wide"}, "noise_std must be a finite number >= 0, got 'wide'"),
+        ({"noise_type": "normal", "noise_std": -0.5}, r"noise_std must be in \[0, inf\), got -0\.5"),
+        ({"noise_type": "normal", "noise_std": float("nan")}, r"noise_std must be in \[0, inf\), got nan"),
+        ({"noise_type": "normal", "noise_std": "wide"}, r"noise_std must be a number, got str \('wide'\)"),
         ({"noise_type": "normal", "noise_std_final": 0.1, "noise_decay_steps": 0}, "decay_steps must be an integer >= 1"),
     ],
 )
