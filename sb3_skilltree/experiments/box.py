@@ -145,6 +145,22 @@ def box_experiment() -> Experiment:
             "noise_decay_steps": 59_000,
         },
     )
+    # The paper's layout: one MLP each for V, mu and L (share_trunk=False), walker and std 0.5 twin fine-tune both, so that
+    # mu's features are not shaped by the value regression
+    separate_kwargs = {**twin_kwargs, "share_trunk": False}
+    separate_walker = replace(
+        twin_walker,
+        name=f"{twin_walker.name}_sep",
+        label=f"{twin_walker.label}, one MLP per head",
+        overrides={**twin_walker.overrides, "policy_kwargs": separate_kwargs},
+    )
+    separate = replace(
+        twin,
+        name=f"{twin.name}_sep",
+        label=f"{twin.label}, one MLP per head",
+        overrides={**twin.overrides, "policy_kwargs": separate_kwargs},
+        init_from=separate_walker.name,
+    )
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -163,6 +179,8 @@ def box_experiment() -> Experiment:
             twin_n3,
             twin_lr3,
             twin_decay,
+            separate_walker,
+            separate,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
