@@ -137,6 +137,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     tree.add_argument(
         "--tensorboard-log", type=Path, default=None, help="TensorBoard folder: one run per node, with the course metrics"
     )
+    tree.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (default 1, as the experiments' runs: a seeded node then trains to the same weights "
+        "whatever the machine's core count; more threads change the float sums, so the run)",
+    )
     video = commands.add_parser(
         "record-video", help="run a skill or tree for one episode and write an MP4 and a GIF (the video extra, offscreen GL)"
     )
@@ -176,6 +183,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"--checkpoint-freq must be a positive integer, got {args.checkpoint_freq}")
         if args.eval_episodes < 0:
             parser.error(f"--eval-episodes must be an integer >= 0, got {args.eval_episodes}")
+        if args.threads < 1:
+            parser.error(f"--threads must be a positive integer, got {args.threads}")
         try:
             spec = load_tree_spec(args.spec)
             check_tensorboard_log(args.tensorboard_log)
@@ -187,6 +196,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if unknown or (args.export_nodes and args.export is None):
             parser.error(f"--export-nodes needs --export and trained nodes of the spec ({trained}); got {args.export_nodes}")
         out = args.out or Path("runs") / "trees" / spec.name
+        import torch
+
+        torch.set_num_threads(args.threads)
         try:
             manifest = train_tree(
                 spec,

@@ -319,3 +319,17 @@ def test_export_only_some_nodes(spec_path, tmp_path, capsys):
     assert "--export-nodes needs --export and trained nodes" in capsys.readouterr().err
     with pytest.raises(ValueError, match="'fly' is not a trained node"):
         train_tree(load_tree_spec(spec_path), out, progress_bar=False, log=lambda _: None, export=export, export_nodes=["fly"])
+
+
+def test_train_tree_pins_torch_threads_and_refuses_a_bad_count(spec_path, tmp_path, capsys):
+    """A seeded node repeats only at one thread count: the command sets it (default 1, as the experiments' runs)."""
+    th.set_num_threads(2)
+    argv = ["train-tree", str(spec_path), "--out", str(tmp_path / "out"), "--no-progress"]
+    try:
+        assert main(argv) == 0
+        assert th.get_num_threads() == 1
+        with pytest.raises(SystemExit):
+            main([*argv, "--threads", "0"])
+        assert "--threads must be a positive integer, got 0" in capsys.readouterr().err
+    finally:
+        th.set_num_threads(1)
