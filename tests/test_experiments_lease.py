@@ -103,6 +103,23 @@ def test_unreachable_folder_past_ttl_loses_the_lease(tmp_path, monkeypatch):
     assert lease.lost
 
 
+def test_a_holder_that_stalled_past_ttl_gives_the_lease_up_without_writing(tmp_path):
+    """Once its heartbeat is older than ttl another worker may be taking the lease: renewing could overwrite that."""
+    lease = Lease(tmp_path, "a", ttl=0.3, heartbeat=0.1)
+    assert lease.acquire()
+    lease._stop.set()  # the holder stalls: no more heartbeats
+    lease._thread.join()
+    time.sleep(0.4)
+    before = (tmp_path / LEASE).read_text()
+    lease.renew()  # the record still names it, but it has expired
+    assert lease.lost and (tmp_path / LEASE).read_text() == before
+    with pytest.raises(LeaseLost):
+        lease.check()
+    taker = Lease(tmp_path, "b")
+    assert taker.acquire()  # expired: free for the next worker
+    taker.release()
+
+
 @pytest.mark.parametrize(
     "ttl, heartbeat, error, match",
     [(0, 1, ValueError, "lease_ttl"), (10, 10, ValueError, "heartbeat"), (10, "1", TypeError, "heartbeat")],

@@ -6,10 +6,10 @@ heartbeat, which a thread renews every ``heartbeat`` seconds. Another worker may
 expired: no heartbeat for ``ttl`` seconds, or a holder on the same host whose process is gone. Every attempt that
 takes the lease to train appends to ``lease.log``.
 
-A holder that finds the lease taken from it (it stalled past ``ttl``, or its node was cut off from the shared
-folder and another node took over) has *lost* it: :attr:`Lease.lost` turns true and the run stops without writing
-anything more. The lease needs a folder every node sees with POSIX rename and hard-link semantics (a local disk,
-NFS, Lustre, CephFS); see docs/scaling.md.
+A holder that finds the lease taken from it, or that stalled past ``ttl`` (so that another worker may be taking it
+over: its node was cut off from the shared folder, or its heartbeat did not run), has *lost* it: :attr:`Lease.lost`
+turns true and the run stops without writing anything more. The lease needs a folder every node sees with POSIX
+rename and hard-link semantics (a local disk, NFS, Lustre, CephFS); see docs/scaling.md.
 """
 
 from __future__ import annotations
@@ -202,8 +202,17 @@ class Lease:
                 next_beat = time.monotonic() + self.heartbeat
 
     def renew(self) -> None:
-        """One heartbeat: the lease is renewed if still ours, else marked lost."""
+        """One heartbeat: the lease is renewed if still ours, else marked lost.
+
+        A holder whose last heartbeat is older than ``ttl`` (it stalled) marks the lease lost without writing, even if
+        the record still names it: from then on another worker may take the lease, and a renewal written between its
+        read of the record and its own replace would overwrite that takeover.
+        """
         now = time.time()
+        if now - self._last_beat > self.ttl:
+            self._lost.set()
+            self._stop.set()
+            return
         try:
             record = read_lease(self.folder)
             if record is None or record.get("token") != self.token:
@@ -212,10 +221,8 @@ class Lease:
                 return
             os.replace(self._write_temporary(now), self.folder / LEASE)
             self._last_beat = now
-        except OSError:  # the shared folder is unreachable: others may take over after ttl
-            if now - self._last_beat > self.ttl:
-                self._lost.set()
-                self._stop.set()
+        except OSError:  # the shared folder is unreachable: others may take over after ttl (the next beats see it)
+            pass
 
     def check(self) -> None:
         """Raise :class:`LeaseLost` if the lease was lost (call it before every write)."""
