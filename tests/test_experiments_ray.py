@@ -112,7 +112,12 @@ def start_driver(tmp_path: Path, runs: Path, address: str, steps: int, seeds: st
     )
 
 
-def wait_for(condition, timeout: float, process: subprocess.Popen | None = None) -> None:
+#: Seconds a wait may last before the test calls the driver hung: a guard against hangs, not a speed check (a Ray
+#: worker on a busy 2-core machine took over 180 s to reach its first checkpoints).
+HANG = 600
+
+
+def wait_for(condition, timeout: float = HANG, process: subprocess.Popen | None = None) -> None:
     deadline = time.time() + timeout
     while not condition():
         if process is not None and process.poll() is not None:
@@ -148,11 +153,11 @@ def test_killed_worker_is_retried_and_resumes_from_its_checkpoint(tmp_path, clus
     runs = tmp_path / "runs"
     folder = run_folder(runs, 0)
     driver = start_driver(tmp_path, runs, cluster.address, 3000, "0")
-    wait_for(lambda: checkpoint_step(folder) >= 1250, 180, driver)
+    wait_for(lambda: checkpoint_step(folder) >= 1250, process=driver)
     holder = read_lease(folder)
     assert holder is not None
     os.kill(holder["pid"], signal.SIGKILL)  # the worker process dies mid-run
-    out, err = driver.communicate(timeout=300)
+    out, err = driver.communicate(timeout=HANG)
     assert driver.returncode == 0 and "driver done" in out, err
     first, second = acquisitions(folder)
     assert second["previous"] == first["token"] and second["pid"] != first["pid"]  # the retry took the dead one's lease
@@ -164,10 +169,10 @@ def test_killed_worker_is_retried_and_resumes_from_its_checkpoint(tmp_path, clus
 def test_second_driver_takes_no_run_the_first_holds(tmp_path, cluster, local):
     runs = tmp_path / "runs"
     first = start_driver(tmp_path, runs, cluster.address, 1000, "0,1")
-    wait_for(lambda: all(read_lease(run_folder(runs, seed)) for seed in (0, 1)), 180, first)
+    wait_for(lambda: all(read_lease(run_folder(runs, seed)) for seed in (0, 1)), process=first)
     second = start_driver(tmp_path, runs, cluster.address, 1000, "0,1")
     for driver in (first, second):
-        out, err = driver.communicate(timeout=300)
+        out, err = driver.communicate(timeout=HANG)
         assert driver.returncode == 0 and "driver done" in out, err
     for seed in (0, 1):
         (acquired,) = acquisitions(run_folder(runs, seed))  # taken once, by the first driver; the second waited
@@ -180,15 +185,15 @@ def test_ctrl_c_checkpoints_every_run_and_a_rerun_resumes(tmp_path, cluster, loc
     runs = tmp_path / "runs"
     driver = start_driver(tmp_path, runs, cluster.address, 3000, "0")
     folder = run_folder(runs, 0)
-    wait_for(lambda: checkpoint_step(folder) >= 750, 180, driver)
+    wait_for(lambda: checkpoint_step(folder) >= 750, process=driver)
     driver.send_signal(signal.SIGINT)
-    _, err = driver.communicate(timeout=120)
+    _, err = driver.communicate(timeout=HANG)
     assert driver.returncode == 130, err
     assert not (folder / "result.json").exists() and checkpoint_step(folder) >= 750
     assert read_lease(folder) is None  # the worker checkpointed, stopped and released its lease
     assert "interrupted by a stop request" in (folder / "worker.log").read_text()
     rerun = start_driver(tmp_path, runs, cluster.address, 3000, "0")
-    _, err = rerun.communicate(timeout=300)
+    _, err = rerun.communicate(timeout=HANG)
     assert rerun.returncode == 0, err
     same_results(folder, run_folder(local / "long", 0))
 
