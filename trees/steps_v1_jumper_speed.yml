@@ -1,13 +1,15 @@
 # The v1 jumper's chain of trees/steps_v1.yml retrained with every node's SB3 model kept (walk_v1 the shipped one),
 # its last stage again with seeds 1 and 2 (jump_v1_s1, jump_v1_s2), and two fine-tunes for speed with the dense
 # reward instead of the jump reward: jump_fast trains jump_v1's last stage so, jump_v1_dense fine-tunes jump_v1's
-# whole model (its critic too) 60k steps more.
+# whole model (its critic too) 60k steps more. jump_from_walker fine-tunes the fast walker itself (walk_v1's recipe
+# retrained with its model kept, walk_v1_kept) in the last stage's windows, and jump_from_walker_gentle goes on as
+# that stage does (lr 1e-4, noise 0.05, flip penalty 100).
 #   python -m sb3_skilltree train-tree trees/steps_v1_jumper_speed.yml --eval-episodes 20
-# About 5 h on one core. Evaluated as the hand-over rule's jumper with benchmarks/time_by_region.py --jump FILE;
+# About 5 h on one core, and 2.5 h for the jump_from_walker chain. Evaluated as the hand-over rule's jumper with benchmarks/time_by_region.py --jump FILE;
 # figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
 name: steps_v1_jumper_speed
 description: the v1 jumper retrained with its models kept, and fine-tuned with the dense reward for speed
-roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense]
+roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense, jump_from_walker_gentle]
 nodes:
   walk:
     algorithm: ddpg
@@ -62,3 +64,23 @@ nodes:
   jump_v1_s2: {<<: *last_stage, seed: 2}
   jump_fast: {<<: *last_stage, env_kwargs: {flip_penalty: 100.0}}
   jump_v1_dense: {<<: *last_stage, env_kwargs: {flip_penalty: 100.0}, init_from: jump_v1, steps: 60000}
+  walk_v1_kept:
+    algorithm: ddpg
+    course: SkillTree/CheetahWalk-v0
+    env_kwargs: {terminate_when_flipped: true, flip_penalty: 20.0}
+    hyperparams: ddpg
+    init_from: walk
+    overrides: {learning_starts: 1000}
+    steps: 220000
+    seed: 0
+  jump_from_walker:
+    algorithm: ddpg
+    course: SkillTree/CheetahSteps-v1
+    env_kwargs: {reward_mode: jump, flip_penalty: 50.0}
+    hyperparams: ddpg
+    init_from: walk_v1_kept
+    start_from: {skill: walk_v1, distance: [3.0, 4.0], min_height: 0.4, hand_back_past: 2.0, max_steps: 70}
+    overrides: {learning_starts: 1000, noise_type: normal, noise_std: 0.2}
+    steps: 200000
+    seed: 0
+  jump_from_walker_gentle: {<<: *last_stage, init_from: jump_from_walker}
