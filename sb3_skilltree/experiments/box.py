@@ -145,6 +145,14 @@ def box_experiment() -> Experiment:
             "noise_decay_steps": 59_000,
         },
     )
+    # The std 0.5 twins with 3-step returns: V overestimated at the box's face (standing there earns ~-0.1 a step) is
+    # corrected three times as fast as by 1-step targets, which bootstrap from the same overestimated face
+    twin_nstep = replace(
+        twin,
+        name=f"{twin.name}_nstep3",
+        label=f"{twin.label}, 3-step returns",
+        overrides={**twin.overrides, "n_steps": 3},
+    )
     # The paper's layout: one MLP each for V, mu and L (share_trunk=False), walker and std 0.5 twin fine-tune both, so that
     # mu's features are not shaped by the value regression
     separate_kwargs = {**twin_kwargs, "share_trunk": False}
@@ -179,6 +187,7 @@ def box_experiment() -> Experiment:
             twin_n3,
             twin_lr3,
             twin_decay,
+            twin_nstep,
             separate_walker,
             separate,
         ),
