@@ -10,6 +10,13 @@ from sb3_skilltree.experiments.arms import Arm, Experiment
 from sb3_skilltree.experiments.settings import NAF_WALKER, SHORT_RUN, TRAIN_KWARGS
 
 
+def _variant(arm: Arm, suffix: str, what: str, overrides: dict[str, Any], **fields: Any) -> Arm:
+    """``arm`` with ``overrides`` on top of its own, named ``<name>_<suffix>`` and labelled ``<label>, <what>``."""
+    return replace(
+        arm, name=f"{arm.name}_{suffix}", label=f"{arm.label}, {what}", overrides={**arm.overrides, **overrides}, **fields
+    )
+
+
 def box_experiment() -> Experiment:
     """The ``box`` experiment's arms: walkers, their fine-tunes on boxes, and the NAF variants."""
     walk, box, drawn = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0", {"box_height": None}
@@ -104,20 +111,8 @@ def box_experiment() -> Experiment:
     )
     # NAF's 60k fine-tune with clipped double-V targets (n_critics=2, as TD3 against overestimation), its walker too
     twin_kwargs = {**hidden_bn["policy_kwargs"], "n_critics": 2}
-    twin_walker = replace(
-        hidden_walker,
-        name="naf_walk_hbn_twin",
-        label=f"{hidden_walker.label}, twin NAF networks",
-        overrides={**hidden_walker.overrides, "policy_kwargs": twin_kwargs},
-    )
-    naf_60k = doubled[1]
-    twin = replace(
-        naf_60k,
-        name=f"{naf_60k.name}_twin",
-        label=f"{naf_60k.label}, twin NAF networks",
-        overrides={**naf_60k.overrides, "policy_kwargs": twin_kwargs},
-        init_from=twin_walker.name,
-    )
+    twin_walker = _variant(hidden_walker, "twin", "twin NAF networks", {"policy_kwargs": twin_kwargs})
+    twin = _variant(doubled[1], "twin", "twin NAF networks", {"policy_kwargs": twin_kwargs}, init_from=twin_walker.name)
     # The same at noise std 0.3: with the value held, is std 0.5 still the best, or does it make the jumper flip?
     naf_n3 = noisy[f"{kept[1].name}_n3"]
     twin_n3 = replace(
@@ -127,48 +122,19 @@ def box_experiment() -> Experiment:
         overrides={**twin.overrides, "noise_std": naf_n3.overrides["noise_std"]},
     )
     # The std 0.5 twins at a third of the learning rate: does a slower fine-tune keep every seed's jumper upright?
-    twin_lr3 = replace(
-        twin,
-        name=f"{twin.name}_lr3",
-        label=f"{twin.label}, learning rate 3e-4",
-        overrides={**twin.overrides, "learning_rate": 3e-4},
-    )
+    twin_lr3 = _variant(twin, "lr3", "learning rate 3e-4", {"learning_rate": 3e-4})
     # The std 0.5 twins with the noise falling linearly to the recipe's 0.1 at step 59k: wide to find the jump, narrow to
     # keep it
-    twin_decay = replace(
-        twin,
-        name=f"{twin.name}_decay",
-        label=f"{twin.label}, noise std 0.5 falling to 0.1",
-        overrides={
-            **twin.overrides,
-            "noise_std_final": 0.1,
-            "noise_decay_steps": 59_000,
-        },
-    )
+    decay = {"noise_std_final": 0.1, "noise_decay_steps": 59_000}
+    twin_decay = _variant(twin, "decay", "noise std 0.5 falling to 0.1", decay)
     # The std 0.5 twins with 3-step returns: V overestimated at the box's face (standing there earns ~-0.1 a step) is
     # corrected three times as fast as by 1-step targets, which bootstrap from the same overestimated face
-    twin_nstep = replace(
-        twin,
-        name=f"{twin.name}_nstep3",
-        label=f"{twin.label}, 3-step returns",
-        overrides={**twin.overrides, "n_steps": 3},
-    )
+    twin_nstep = _variant(twin, "nstep3", "3-step returns", {"n_steps": 3})
     # The paper's layout: one MLP each for V, mu and L (share_trunk=False), walker and std 0.5 twin fine-tune both, so that
     # mu's features are not shaped by the value regression
-    separate_kwargs = {**twin_kwargs, "share_trunk": False}
-    separate_walker = replace(
-        twin_walker,
-        name=f"{twin_walker.name}_sep",
-        label=f"{twin_walker.label}, one MLP per head",
-        overrides={**twin_walker.overrides, "policy_kwargs": separate_kwargs},
-    )
-    separate = replace(
-        twin,
-        name=f"{twin.name}_sep",
-        label=f"{twin.label}, one MLP per head",
-        overrides={**twin.overrides, "policy_kwargs": separate_kwargs},
-        init_from=separate_walker.name,
-    )
+    separate = {"policy_kwargs": {**twin_kwargs, "share_trunk": False}}
+    separate_walker = _variant(twin_walker, "sep", "one MLP per head", separate)
+    twin_separate = _variant(twin, "sep", "one MLP per head", separate, init_from=separate_walker.name)
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -189,7 +155,7 @@ def box_experiment() -> Experiment:
             twin_decay,
             twin_nstep,
             separate_walker,
-            separate,
+            twin_separate,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
