@@ -142,7 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=int,
         default=1,
         help="torch intra-op threads (default 1, as the experiments' runs: a seeded node then trains to the same weights "
-        "whatever the machine's core count; more threads change the float sums, so the run)",
+        "whatever the machine's core count; another count changes the order of float sums, and so the run)",
     )
     video = commands.add_parser(
         "record-video", help="run a skill or tree for one episode and write an MP4 and a GIF (the video extra, offscreen GL)"
