@@ -5,8 +5,8 @@
 # retrained with its model kept, walk_v1_kept) in the last stage's windows, and jump_from_walker_gentle goes on as
 # that stage does (lr 1e-4, noise 0.05, flip penalty 100).
 #   python -m sb3_skilltree train-tree trees/steps_v1_jumper_speed.yml --eval-episodes 20
-# About 5 h on one core, and 2.5 h for the jump_from_walker chain. Evaluated as the hand-over rule's jumper with benchmarks/time_by_region.py --jump FILE;
-# figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
+# About 5 h on one core, and 2.5 h for the jump_from_walker chain. Evaluated as the hand-over rule's jumper with
+# benchmarks/time_by_region.py --jump FILE; figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
 name: steps_v1_jumper_speed
 description: the v1 jumper retrained with its models kept, and fine-tuned with the dense reward for speed
 roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense, jump_from_walker_gentle]
