@@ -13,7 +13,10 @@ from sb3_skilltree.experiments import Arm, launch, check_experiment, get_experim
 from sb3_skilltree.experiments.export import export_run_skill
 from sb3_skilltree.experiments.launch import _waves
 from sb3_skilltree.experiments.runner import run_dir, run_one
+from sb3_skilltree.common.paths import zoo_hyperparams_dir
 from sb3_skilltree.experiments.training import RunContext, arm_setup
+from sb3_skilltree.hyperparams import algorithm_kwargs
+from sb3_skilltree.naf import NAF
 from sb3_skilltree.options import read_skill_metadata
 from sb3_skilltree.options.training_chain import read_training_chain
 from tests.test_experiments_runner import TINY, tiny_experiment
@@ -188,6 +191,23 @@ def test_the_box_experiment_fine_tunes_each_algorithms_walker(tmp_path):
     setups = [arm_setup(a, 6) for a in (walker, jumper)]
     assert setups[0][2]["gradient_steps"] == setups[1][2]["gradient_steps"] == 2
     assert json.dumps(setups[0][2]["policy_kwargs"]) == json.dumps(setups[1][2]["policy_kwargs"])
+
+
+def test_the_box_courses_naf_entry_is_the_box_experiments_best_fine_tune():
+    experiment = get_experiment("box")
+    entry, zoo = algorithm_kwargs(NAF, "SkillTree/CheetahBox-v0", zoo_hyperparams_dir() / "naf.yml", n_actions=6)
+    arm = experiment.arm("naf_box_hbn_buf_n5_60k_twin_sep")
+    _, _, best = arm_setup(arm, 6)
+    assert [(wrapper.__name__, kwargs) for wrapper, kwargs in zoo["env_wrapper"]] == [("ScaleReward", {"scale": 0.1})]
+    assert arm.overrides["env_wrapper"] == [{"sb3_skilltree.wrappers.ScaleReward": {"scale": 0.1}}]
+    # The same learner; only the warm-up is the fine-tune's own (a fine-tune starts from a walker's buffer)
+    assert best.pop("learning_starts") == 1000 and entry.pop("learning_starts") == 10_000
+    assert json.dumps(best["policy_kwargs"]) == json.dumps(entry["policy_kwargs"])
+    assert repr(best.pop("action_noise")) == repr(entry.pop("action_noise"))
+    assert best == entry
+    # The recipe's arms keep their std 0.1, which the box entry had when they were measured
+    for name in ("naf_box", "naf_box_hbn", "naf_box_hbn_buf", "naf_box_ls10k"):
+        assert np.allclose(arm_setup(experiment.arm(name), 6)[2]["action_noise"]._sigma, 0.1), name
 
 
 def test_an_init_buffer_run_starts_with_its_bases_transitions(tmp_path, monkeypatch):

@@ -44,9 +44,11 @@ HalfCheetah-v5: &cheetah-tuned
 SkillTree/CheetahWalk-v0:
   <<: *cheetah-tuned
 
-# HalfCheetah-v5's entry measured no better here (30k, 3 seeds): docs/results.md, the jump section
+# The box experiment's NAF fine-tune (level with DDPG in boxes cleared, 4 seeds): docs/naf.md#on-the-courses
 SkillTree/CheetahBox-v0:
-  <<: *cheetah-defaults
+  <<: *cheetah-tuned
+  noise_std: 0.5
+  policy_kwargs: "dict(net_arch=[400, 300], batch_norm=True, batch_norm_input=False, n_critics=2, share_trunk=False)"
 
 SkillTree/CheetahSlope-v0:
   <<: *cheetah-defaults

@@ -20,7 +20,10 @@ def _variant(arm: Arm, suffix: str, what: str, overrides: dict[str, Any], **fiel
 def box_experiment() -> Experiment:
     """The ``box`` experiment's arms: walkers, their fine-tunes on boxes, and the NAF variants."""
     walk, box, drawn = "SkillTree/CheetahWalk-v0", "SkillTree/CheetahBox-v0", {"box_height": None}
-    tuning: dict[str, dict[str, Any]] = {"DDPG": {}, "NAF": NAF_WALKER}
+    # The jumper recipe's noise (std 0.1) pinned for NAF: the box course's NAF entry is this experiment's best fine-tune,
+    # at std 0.5
+    recipe_noise = {"noise_std": 0.1}
+    tuning: dict[str, dict[str, Any]] = {"DDPG": {}, "NAF": {**NAF_WALKER, **recipe_noise}}
     walkers = tuple(
         Arm(
             f"{algo.lower()}_walk",
@@ -73,7 +76,7 @@ def box_experiment() -> Experiment:
         naf,
         name="naf_box_hbn",
         label="NAF walker (hidden batch norm) fine-tuned on boxes",
-        overrides={"learning_starts": 1000, **hidden_bn},
+        overrides={"learning_starts": 1000, **hidden_bn, **recipe_noise},
         group=None,
         init_from=hidden_walker.name,
     )
