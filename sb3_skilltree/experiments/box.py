@@ -138,6 +138,8 @@ def box_experiment() -> Experiment:
     separate = {"policy_kwargs": {**twin_kwargs, "share_trunk": False}}
     separate_walker = _variant(twin_walker, "sep", "one MLP per head", separate)
     twin_separate = _variant(twin, "sep", "one MLP per head", separate, init_from=separate_walker.name)
+    # With the value held by separate networks, what is left is flips: the noise falling to the recipe's 0.1 by the end
+    separate_decay = _variant(twin_separate, "decay", "noise std 0.5 falling to 0.1", decay)
     return Experiment(
         name="box",
         title="Jumping skill as it is made here: DDPG vs NAF, each fine-tuning its own walker on boxes of drawn heights",
@@ -159,6 +161,7 @@ def box_experiment() -> Experiment:
             twin_nstep,
             separate_walker,
             twin_separate,
+            separate_decay,
         ),
         metrics=("return", "obstacles_cleared", "success", "flipped"),
         final_episodes=20,
