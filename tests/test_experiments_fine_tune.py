@@ -9,11 +9,11 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.save_util import load_from_pkl
 
+from sb3_skilltree.common.paths import zoo_hyperparams_dir
 from sb3_skilltree.experiments import Arm, launch, check_experiment, get_experiment, run_experiment, write_report
 from sb3_skilltree.experiments.export import export_run_skill
 from sb3_skilltree.experiments.launch import _waves
 from sb3_skilltree.experiments.runner import run_dir, run_one
-from sb3_skilltree.common.paths import zoo_hyperparams_dir
 from sb3_skilltree.experiments.training import RunContext, arm_setup
 from sb3_skilltree.hyperparams import algorithm_kwargs
 from sb3_skilltree.naf import NAF
