@@ -76,7 +76,7 @@ def box_experiment() -> Experiment:
         naf,
         name="naf_box_hbn",
         label="NAF walker (hidden batch norm) fine-tuned on boxes",
-        overrides={"learning_starts": 1000, **hidden_bn, **recipe_noise},
+        overrides={**naf.overrides, **hidden_bn},
         group=None,
         init_from=hidden_walker.name,
     )
