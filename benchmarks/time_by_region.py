@@ -13,7 +13,8 @@ Each step is put in the part of the course the cheetah is in when it starts (the
 
 Printed per controller: the mean steps per episode in each part, the metres covered there and the speed (m/s), and
 how the episodes end (success, out of time, flipped; how far short of the finish line the episodes out of time
-stopped). Whole episodes on the layouts of reset seeds ``--seed`` on.
+stopped, and the part of the course where the flipped ones flipped). Whole episodes on the layouts of reset seeds
+``--seed`` on.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def part_of(course: Any, min_height: float, distance: float, hand_back_past: flo
 def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.Namespace) -> dict[str, Any]:
     """Steps and metres per part over the episodes, and how they ended."""
     act, reset, observe = controller
-    steps, ends = Counter[str](), Counter[str]()
+    steps, ends, flipped_in = Counter[str](), Counter[str](), Counter[str]()
     metres: defaultdict[str, float] = defaultdict(float)
     short: list[float] = []  # metres still to the finish line when an episode ran out of time
     for seed in seeds:
@@ -74,6 +75,8 @@ def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.N
             done = terminated or truncated
         end = "success" if info["is_success"] else "flipped" if info["flipped"] else "out of time"
         ends[end] += 1
+        if end == "flipped":
+            flipped_in[part] += 1  # the part its last step started in
         if end == "out of time":
             short.append(float(course.finish_x) - float(course.data.qpos[0]))  # type: ignore[attr-defined]
     step_seconds = float(env.unwrapped.dt)  # type: ignore[attr-defined]
@@ -82,6 +85,7 @@ def measure(env: gym.Env, controller: Controller, seeds: range, args: argparse.N
         "metres": metres,
         "ends": ends,
         "short": short,
+        "flipped_in": flipped_in,
         "episodes": len(seeds),
         "step_seconds": step_seconds,
     }
@@ -94,6 +98,10 @@ def format_ends(name: str, figures: dict[str, Any]) -> str:
     if figures["short"]:
         low, mid, high = np.percentile(figures["short"], [25, 50, 75])
         line += f" (out of time {mid:.1f} m short of the finish, quartiles {low:.1f}-{high:.1f})"
+    if figures["flipped_in"]:
+        line += "; flipped in: " + ", ".join(
+            f"{part} {figures['flipped_in'][part]}" for part in PARTS if figures["flipped_in"][part]
+        )
     return line
 
 

@@ -54,6 +54,22 @@ def test_measure_counts_every_step_and_each_ending(benchmark):
     # standing still, each episode stops the whole course short of its finish line
     assert len(figures["short"]) == 2 and all(distance > 20.0 for distance in figures["short"])
     assert benchmark.format_ends("still", figures).startswith("still: 0 success, 2 out of time, 0 flipped (out of time ")
+    assert not figures["flipped_in"] and "flipped in" not in benchmark.format_ends("still", figures)
+
+
+def test_a_flip_is_put_in_the_part_it_happened_in(benchmark):
+    env = gym.make("SkillTree/CheetahSteps-v1")
+    args = type("Args", (), {"min_height": 0.4, "distance": 3.5, "hand_back_past": 1.5})()
+
+    def upside_down(obs, course):  # turn the cheetah over on its first step, in the run-in
+        qpos = course.data.qpos.copy()
+        qpos[2] = np.pi
+        course.set_state(qpos, course.data.qvel.copy())
+        return np.zeros(6)
+
+    figures = benchmark.measure(env, (upside_down, lambda: None, lambda obs, info: None), range(10_000, 10_001), args)
+    assert figures["ends"]["flipped"] == 1 and figures["flipped_in"] == {"run-in": 1}
+    assert benchmark.format_ends("flip", figures) == "flip: 0 success, 0 out of time, 1 flipped; flipped in: run-in 1"
 
 
 def test_an_unknown_controller_is_named(benchmark):
