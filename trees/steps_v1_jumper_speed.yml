@@ -2,14 +2,16 @@
 # its last stage again with seeds 1 and 2 (jump_v1_s1, jump_v1_s2), and two fine-tunes for speed with the dense
 # reward instead of the jump reward: jump_fast trains jump_v1's last stage so, jump_v1_dense fine-tunes jump_v1's
 # whole model (its critic too) 60k steps more. jump_from_walker fine-tunes the fast walker itself (walk_v1's recipe
-# retrained with its model kept, walk_v1_kept) in the last stage's windows, and jump_from_walker_gentle goes on as
-# that stage does (lr 1e-4, noise 0.05, flip penalty 100).
+# retrained with its model kept, walk_v1_kept) in the last stage's windows, jump_from_walker_gentle and
+# jump_from_walker_gentle2 go on as that stage does (lr 1e-4, noise 0.05, flip penalty 100), and the _s1 nodes
+# repeat the first two with seed 1.
 #   python -m sb3_skilltree train-tree trees/steps_v1_jumper_speed.yml --eval-episodes 20
-# About 5 h on one core, and 2.5 h for the jump_from_walker chain. Evaluated as the hand-over rule's jumper with
+# About 5 h on one core, and 3.5 h for the jump_from_walker nodes. Evaluated as the hand-over rule's jumper with
 # benchmarks/time_by_region.py --jump FILE; figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
 name: steps_v1_jumper_speed
 description: the v1 jumper retrained with its models kept, and fine-tuned with the dense reward for speed
-roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense, jump_from_walker_gentle]
+roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense, jump_from_walker_gentle, jump_from_walker_gentle2,
+        jump_from_walker_s1_gentle]
 nodes:
   walk:
     algorithm: ddpg
@@ -73,7 +75,7 @@ nodes:
     overrides: {learning_starts: 1000}
     steps: 220000
     seed: 0
-  jump_from_walker:
+  jump_from_walker: &from_walker
     algorithm: ddpg
     course: SkillTree/CheetahSteps-v1
     env_kwargs: {reward_mode: jump, flip_penalty: 50.0}
@@ -84,3 +86,6 @@ nodes:
     steps: 200000
     seed: 0
   jump_from_walker_gentle: {<<: *last_stage, init_from: jump_from_walker}
+  jump_from_walker_gentle2: {<<: *last_stage, init_from: jump_from_walker_gentle}
+  jump_from_walker_s1: {<<: *from_walker, seed: 1}
+  jump_from_walker_s1_gentle: {<<: *last_stage, init_from: jump_from_walker_s1}
