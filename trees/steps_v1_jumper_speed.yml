@@ -4,12 +4,14 @@
 # whole model (its critic too) 60k steps more. jump_from_walker fine-tunes the fast walker itself (walk_v1's recipe
 # retrained with its model kept, walk_v1_kept) in the last stage's windows, jump_from_walker_gentle and
 # jump_from_walker_gentle2 go on as that stage does (lr 1e-4, noise 0.05, flip penalty 100), jump_from_walker_s1
-# repeats jump_from_walker with seed 1 and jump_from_walker_s1_gentle goes on from it as the first of those.
+# repeats jump_from_walker with seed 1 and jump_from_walker_s1_gentle goes on from it as jump_from_walker_gentle
+# does (at the last stage's seed 0).
 #   python -m sb3_skilltree train-tree trees/steps_v1_jumper_speed.yml --eval-episodes 20
-# About 5 h on one core, and 3.5 h for the jump_from_walker nodes. Evaluated as the hand-over rule's jumper with
-# benchmarks/time_by_region.py --jump FILE; figures in docs/results.md ("Why these skills cannot beat flat DDPG by much").
+# About 5 h on one core, and 3.5 h for walk_v1_kept and the jump_from_walker nodes. Evaluated as the hand-over
+# rule's jumper with benchmarks/time_by_region.py --jump FILE; figures in docs/results.md ("Why these skills cannot
+# beat flat DDPG by much").
 name: steps_v1_jumper_speed
-description: the v1 jumper retrained with its models kept, and fine-tuned with the dense reward for speed
+description: the v1 jumper retrained with its models kept, fine-tuned for speed, and fine-tuned from the fast walker
 roots: [jump_v1, jump_v1_s1, jump_v1_s2, jump_fast, jump_v1_dense, jump_from_walker_gentle, jump_from_walker_gentle2,
         jump_from_walker_s1_gentle]
 nodes:
