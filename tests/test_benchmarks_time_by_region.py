@@ -14,9 +14,15 @@ def benchmark(monkeypatch):
     return load_benchmark("time_by_region")
 
 
-def at(course, x: float) -> None:
+#: The hand-over rule's distances, as ``measure`` and ``part_of`` read them from the command line.
+ARGS = type("Args", (), {"min_height": 0.4, "distance": 3.5, "hand_back_past": 1.5})()
+
+
+def at(course, x: float, pitch: float | None = None) -> None:
     qpos = course.data.qpos.copy()
     qpos[0] = x
+    if pitch is not None:
+        qpos[2] = pitch
     course.set_state(qpos, course.data.qvel.copy())
 
 
@@ -44,8 +50,7 @@ def test_every_part_of_the_course_is_named(benchmark):
 def test_measure_counts_every_step_and_each_ending(benchmark):
     env = gym.make("SkillTree/CheetahSteps-v1")
     still = (lambda obs, course: np.zeros(6), lambda: None, lambda obs, info: None)
-    args = type("Args", (), {"min_height": 0.4, "distance": 3.5, "hand_back_past": 1.5})()
-    figures = benchmark.measure(env, still, range(10_000, 10_002), args)
+    figures = benchmark.measure(env, still, range(10_000, 10_002), ARGS)
     assert figures["episodes"] == 2 and sum(figures["ends"].values()) == 2 and figures["ends"]["out of time"] == 2
     assert sum(figures["steps"].values()) == 2 * env.spec.max_episode_steps
     assert set(figures["steps"]) <= set(benchmark.PARTS)
@@ -59,15 +64,12 @@ def test_measure_counts_every_step_and_each_ending(benchmark):
 
 def test_a_flip_is_put_in_the_part_it_happened_in(benchmark):
     env = gym.make("SkillTree/CheetahSteps-v1")
-    args = type("Args", (), {"min_height": 0.4, "distance": 3.5, "hand_back_past": 1.5})()
 
     def upside_down(obs, course):  # turn the cheetah over on its first step, in the run-in
-        qpos = course.data.qpos.copy()
-        qpos[2] = np.pi
-        course.set_state(qpos, course.data.qvel.copy())
+        at(course, float(course.data.qpos[0]), pitch=np.pi)
         return np.zeros(6)
 
-    figures = benchmark.measure(env, (upside_down, lambda: None, lambda obs, info: None), range(10_000, 10_001), args)
+    figures = benchmark.measure(env, (upside_down, lambda: None, lambda obs, info: None), range(10_000, 10_001), ARGS)
     assert figures["ends"]["flipped"] == 1 and figures["flipped_in"] == {"run-in": 1}
     assert benchmark.format_ends("flip", figures) == "flip: 0 success, 0 out of time, 1 flipped; flipped in: run-in 1"
 
